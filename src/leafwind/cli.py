@@ -60,7 +60,9 @@ def noise_cmd(
     method: Annotated[str, typer.Option(help="mpd, sra, spectral or exact.")] = "mpd",
     beta: Annotated[float | None, typer.Option(help="Spectral exponent β (1 < β < 3).")] = None,
     hurst: Annotated[float | None, typer.Option(help="Hurst exponent H (β = 2H + 1).")] = None,
-    levels: Annotated[int, typer.Option(help="Levels: each series has 2**levels + 1 samples.")] = 12,
+    levels: Annotated[
+        int, typer.Option(help="Levels: each series has 2**levels + 1 samples.")
+    ] = 12,
     count: Annotated[int, typer.Option(help="Number of independent series.")] = 1,
     sigma: Annotated[float, typer.Option(help="Standard deviation of X(1).")] = 1.0,
     seed: Annotated[int | None, typer.Option(help="Random seed (default: fresh entropy).")] = None,

@@ -1,0 +1,115 @@
+"""Validation of the parameters shared by the noise generators."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from leafwind._validate import check_choice, check_int, check_real
+from leafwind.errors import NoiseError, ResourceError
+
+METHODS = ("mpd", "sra", "spectral", "exact")
+#: β accepted by the spectral (FFT) method; the fBm methods need 1 < β < 3.
+SPECTRAL_BETA_RANGE = (0.0, 4.0)
+MAX_LEVELS = 30
+
+_DEFAULT_BUDGET = 4 * 2**30
+
+
+def memory_budget() -> int:
+    """Bytes a single noise request may allocate (``LEAFWIND_MEMORY_BUDGET`` overrides)."""
+    raw = os.environ.get("LEAFWIND_MEMORY_BUDGET")
+    if raw is None:
+        return _DEFAULT_BUDGET
+    try:
+        value = int(float(raw))
+    except ValueError:
+        raise NoiseError(
+            f"LEAFWIND_MEMORY_BUDGET must be a number of bytes, got {raw!r}"
+        ) from None
+    if value <= 0:
+        raise NoiseError(f"LEAFWIND_MEMORY_BUDGET must be > 0, got {value}")
+    return value
+
+
+def resolve_hurst(beta: Any, hurst: Any, method: str) -> float:
+    """The Hurst exponent from exactly one of ``beta``/``hurst`` (β = 2H + 1)."""
+    if (beta is None) == (hurst is None):
+        raise NoiseError(
+            "give exactly one of beta and hurst (β = 2H + 1), got "
+            + ("neither" if beta is None else f"both (beta={beta}, hurst={hurst})")
+        )
+    if method == "spectral":
+        if beta is not None:
+            lo, hi = SPECTRAL_BETA_RANGE
+            b = check_real("beta", beta, lo=lo, hi=hi, error=NoiseError)
+        else:
+            h = check_real("hurst", hurst, lo=-0.5, hi=1.5, error=NoiseError)
+            b = 2 * h + 1
+        return (b - 1) / 2
+    if beta is not None:
+        b = check_real("beta", beta, lo=1, hi=3, lo_open=True, hi_open=True, error=NoiseError)
+        if method in ("mpd", "sra", "exact"):
+            pass
+        return (b - 1) / 2
+    return check_real("hurst", hurst, lo=0, hi=1, lo_open=True, hi_open=True, error=NoiseError)
+
+
+def check_method(method: Any) -> str:
+    return check_choice("method", method, METHODS, error=NoiseError)
+
+
+def check_levels(n_levels: Any) -> int:
+    return check_int("n_levels", n_levels, lo=1, hi=MAX_LEVELS, error=NoiseError)
+
+
+def check_sigma(sigma: Any) -> float:
+    return check_real("sigma", sigma, lo=0, lo_open=True, error=NoiseError)
+
+
+def check_size(size: Any) -> tuple[int, ...]:
+    if size is None:
+        return ()
+    if isinstance(size, int | np.integer) and not isinstance(size, bool):
+        size = (int(size),)
+    try:
+        shape = tuple(size)
+    except TypeError:
+        raise NoiseError(f"size must be an int or a tuple of ints, got {size!r}") from None
+    for i, s in enumerate(shape):
+        check_int(f"size[{i}]", s, lo=1, error=NoiseError)
+    return tuple(int(s) for s in shape)
+
+
+def check_dtype(dtype: Any) -> np.dtype:
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        raise NoiseError(f"dtype must be float32 or float64, got {dtype!r}") from None
+    if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise NoiseError(f"dtype must be float32 or float64, got {dt}")
+    return dt
+
+
+def check_budget(n_bytes: float, what: str) -> None:
+    budget = memory_budget()
+    if n_bytes > budget:
+        raise ResourceError(
+            f"{what} would need about {_human(n_bytes)}, over the memory budget of "
+            f"{_human(budget)} (lower n_levels or size, or raise LEAFWIND_MEMORY_BUDGET)"
+        )
+
+
+def _human(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.1f} PiB"  # pragma: no cover
+
+
+def count(shape: tuple[int, ...]) -> int:
+    return math.prod(shape)

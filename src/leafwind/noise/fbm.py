@@ -1,0 +1,306 @@
+"""Fractional Brownian motion: 1/f^β noise by four methods.
+
+All generators return independent realisations of fBm on [0, 1] sampled at
+``2**n_levels + 1`` equally spaced points, normalised so that
+``var(X(t2) − X(t1)) = σ² |t2 − t1|^(2H)`` (eq. 4 of the paper) and ``X(0) = 0``.
+The spectral exponent is ``β = 2H + 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from leafwind._rng import RngLike, as_generator
+from leafwind.noise import _params as P
+
+__all__ = ["fbm", "mpd_offset_std"]
+
+# Fine MPD levels run block by block over slices of about this many bytes, so that the
+# four passes per level stay in cache instead of streaming the whole array each time.
+_BLOCK_BYTES = 1 << 20
+
+
+def fbm(
+    n_levels: int,
+    *,
+    beta: float | None = None,
+    hurst: float | None = None,
+    sigma: float = 1.0,
+    size: int | tuple[int, ...] | None = (),
+    method: str = "mpd",
+    periodic: bool = False,
+    rng: RngLike = None,
+    dtype: Any = np.float64,
+) -> np.ndarray:
+    """Sample fractional Brownian motion (1/f^β noise) on [0, 1].
+
+    Parameters
+    ----------
+    n_levels : int
+        Number of refinement levels, 1 ≤ n_levels ≤ 30: each realisation has
+        ``2**n_levels + 1`` samples at ``t = k / 2**n_levels``.
+    beta, hurst : float
+        Exactly one of them. ``beta`` is the spectral exponent (S(f) ∝ 1/f^β), ``hurst``
+        the Hurst exponent H, with β = 2H + 1. The fBm methods need 1 < β < 3
+        (0 < H < 1); ``method="spectral"`` accepts 0 ≤ β ≤ 4.
+    sigma : float
+        Scale σ > 0: ``var X(1) = σ²`` (for ``periodic=True``, the scale of the
+        increments, ``var(X(t+h) − X(t)) ≈ σ² h^(2H)`` for small h). For the spectral
+        method with β ≤ 1 (stationary noise), σ is the standard deviation of the series.
+    size : int or tuple of int
+        Batch shape; the result has shape ``(*size, 2**n_levels + 1)``.
+    method : {"mpd", "sra", "spectral", "exact"}
+        ``"mpd"``
+            Random midpoint displacement (Fournier, Fussell & Carpenter 1982), exactly as
+            in the paper: X(0) = 0, X(1) ~ N(0, σ²), and every segment at level n gets its
+            own independent Gaussian offset with variance
+            ``(1/2^n)^(2H) · (1 − 2^(2H−2)) · σ²`` (eq. 8). Cost: O(N) and one Gaussian
+            per sample, about the cost of drawing the Gaussians alone. Not exact for
+            H ≠ 1/2: its increments are not stationary, so it shows creases at coarse
+            dyadic points; the ratio of lag-2 increment variances at odd vs even
+            positions is about 1.42 at H = 0.2, where exact fBm gives 1.
+        ``"sra"``
+            Successive random additions (Voss 1985; Saupe 1988): like MPD, but at each
+            level *every* point, old and new, receives an independent offset, which
+            spreads the creases of MPD over all positions. O(N log N) additions in
+            effect O(2N); approximate.
+        ``"spectral"``
+            FFT synthesis with amplitudes ∝ f^(−β/2) and Gaussian coefficients (the
+            approach of Ota et al. 2003). Periodic by nature; for ``periodic=False`` a
+            realisation twice as long is drawn and its first half kept. O(N log N);
+            exact in its spectrum, but a periodic process rather than fBm (no
+            long-range trend beyond the length drawn).
+        ``"exact"``
+            Davies & Harte (1987) circulant embedding of fractional Gaussian noise,
+            cumulated: exact fBm at the sample points, the reference the others are
+            judged against. O(N log N) and about 4 complex values of memory per sample.
+            Its sampled spectrum is aliased: at small H the fitted β falls below the
+            target near the Nyquist frequency.
+    periodic : bool
+        Make each realisation loop: the last sample equals the first, and the step
+        across the seam is an ordinary step. MPD and SRA start from X(1) = X(0) (a
+        midpoint-displacement bridge); ``exact`` subtracts the linear trend t·X(1)
+        (an fBm bridge); ``spectral`` is periodic as drawn.
+    rng : int, Generator, SeedSequence or None
+        Source of randomness; the same seed gives the same bytes.
+    dtype : float32 or float64
+        Output type; the Gaussians are drawn in this type.
+
+    Returns
+    -------
+    x : ndarray of shape (*size, 2**n_levels + 1)
+
+    Raises
+    ------
+    NoiseError
+        Bad β/H/σ/levels/size/method/dtype.
+    ResourceError
+        The request would exceed the memory budget (``LEAFWIND_MEMORY_BUDGET``).
+
+    References
+    ----------
+    A. Fournier, D. Fussell, L. Carpenter, "Computer rendering of stochastic models",
+    CACM 25(6), 1982. D. Saupe, "Algorithms for random fractals", in The Science of
+    Fractal Images, 1988. R. B. Davies, D. S. Harte, "Tests for Hurst effect",
+    Biometrika 74(1), 1987. S. Ota et al., "1/f^β noise-based real-time animation of
+    trees swaying in wind fields", CGI 2003.
+    """
+    method = P.check_method(method)
+    n_levels = P.check_levels(n_levels)
+    h = P.resolve_hurst(beta, hurst, method)
+    sigma = P.check_sigma(sigma)
+    shape = P.check_size(size)
+    dt = P.check_dtype(dtype)
+    if not isinstance(periodic, bool | np.bool_):
+        raise P.NoiseError(f"periodic must be True or False, got {periodic!r}")
+    n = 1 << n_levels
+    count = P.count(shape)
+    per_sample = {"mpd": 1.0, "sra": 1.5, "spectral": 7.0, "exact": 10.0}[method]
+    extra = 0.0 if method in ("mpd", "sra") else 8.0
+    P.check_budget(
+        count * (n + 1) * dt.itemsize * per_sample + count * n * extra * 8,
+        f"fbm(n_levels={n_levels}, size={shape}, method={method!r})",
+    )
+    gen = as_generator(rng)
+    batch = max(count, 1)
+    if method == "mpd":
+        out = _mpd(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+    elif method == "sra":
+        out = _sra(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+    elif method == "spectral":
+        out = _spectral(n_levels, 2 * h + 1, sigma, batch, bool(periodic), gen, dt)
+    else:
+        out = _exact(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+    return out.reshape((*shape, n + 1))
+
+
+def mpd_offset_std(level: int, hurst: float, sigma: float = 1.0) -> float:
+    """Standard deviation of the MPD offset Δn at ``level`` (square root of eq. 8)."""
+    return float(sigma * math.sqrt(1.0 - 2.0 ** (2 * hurst - 2)) * 2.0 ** (-level * hurst))
+
+
+# ----------------------------------------------------------------------------- MPD
+def _mpd(
+    n_levels: int, h: float, sigma: float, batch: int, periodic: bool,
+    gen: np.random.Generator, dt: np.dtype,
+) -> np.ndarray:
+    n = 1 << n_levels
+    x = np.empty((batch, n + 1), dtype=dt)
+    # One contiguous draw fills every slot with N(0, 1); each level then scales its own
+    # slots in place, so no second buffer is ever streamed through memory.
+    gen.standard_normal(out=x.reshape(-1), dtype=dt)
+    x[:, 0] = 0
+    if periodic:
+        x[:, n] = 0
+    else:
+        x[:, n] *= dt.type(sigma)
+    twice_std = [2.0 * mpd_offset_std(lv, h, sigma) for lv in range(n_levels + 1)]
+
+    def levels(block: np.ndarray, first_step: int) -> None:
+        step = first_step
+        while step >= 2:
+            half = step >> 1
+            level = n_levels - (step.bit_length() - 1) + 1
+            mid = block[:, half::step]
+            mid *= dt.type(twice_std[level])
+            mid += block[:, : -1 : step]
+            mid += block[:, step::step]
+            mid *= dt.type(0.5)
+            step = half
+
+    row_bytes = (n + 1) * dt.itemsize
+    if row_bytes <= _BLOCK_BYTES:
+        rows = max(1, _BLOCK_BYTES // row_bytes)
+        for r0 in range(0, batch, rows):
+            levels(x[r0 : r0 + rows], n)
+        return x
+    # Coarse levels over whole rows, then all finer levels one cache-sized block at a time.
+    width = max(2, 1 << (int(_BLOCK_BYTES // dt.itemsize).bit_length() - 1))
+    step = n
+    while step > width:
+        half = step >> 1
+        level = n_levels - (step.bit_length() - 1) + 1
+        mid = x[:, half::step]
+        mid *= dt.type(twice_std[level])
+        mid += x[:, : -1 : step]
+        mid += x[:, step::step]
+        mid *= dt.type(0.5)
+        step = half
+    for r in range(batch):
+        row = x[r : r + 1]
+        for c0 in range(0, n, step):
+            levels(row[:, c0 : c0 + step + 1], step)
+    return x
+
+
+# ----------------------------------------------------------------------------- SRA
+def _sra(
+    n_levels: int, h: float, sigma: float, batch: int, periodic: bool,
+    gen: np.random.Generator, dt: np.dtype,
+) -> np.ndarray:
+    n = 1 << n_levels
+    x = np.zeros((batch, n + 1), dtype=dt)
+    if not periodic:
+        x[:, n] = gen.standard_normal(batch, dtype=dt) * dt.type(sigma)
+    base = math.sqrt((1.0 - 2.0 ** (2 * h - 2)) / 2.0)
+    added = 0.0
+    step = n
+    level = 0
+    while step >= 2:
+        half = step >> 1
+        level += 1
+        delta = sigma * base * 2.0 ** (-level * h)
+        mid = x[:, half::step]
+        np.add(x[:, : -1 : step], x[:, step::step], out=mid)
+        mid *= dt.type(0.5)
+        pts = x[:, ::half]
+        z = gen.standard_normal(pts.shape, dtype=dt)
+        z *= dt.type(delta)
+        if periodic:
+            z[:, -1] = z[:, 0]  # X(0) and X(1) are one point of the loop
+        pts += z
+        added += 2 * delta * delta
+        step = half
+    x -= x[:, :1]
+    if not periodic:
+        # The additions at both ends inflate var X(1); bring it back to σ².
+        x *= dt.type(sigma / math.sqrt(sigma * sigma + added))
+    return x
+
+
+# ------------------------------------------------------------------------ spectral
+def _spectral(
+    n_levels: int, beta: float, sigma: float, batch: int, periodic: bool,
+    gen: np.random.Generator, dt: np.dtype,
+) -> np.ndarray:
+    n = 1 << n_levels
+    length = n if periodic else 2 * n
+    k = np.arange(1, length // 2 + 1, dtype=np.float64)
+    amp = k ** (-beta / 2.0)
+    coef = np.empty((batch, length // 2 + 1), dtype=np.complex128)
+    re = gen.standard_normal((batch, length // 2))
+    im = gen.standard_normal((batch, length // 2))
+    coef[:, 0] = 0
+    coef[:, 1:].real = re * amp
+    coef[:, 1:].imag = im * amp
+    coef[:, -1].imag = 0  # the Nyquist term of a real series is real
+    series = np.fft.irfft(coef, n=length, axis=-1)
+    # Normalise from the known amplitudes, not from the sample, so that the scale of
+    # every realisation is the same law (rfft convention: x_j = (1/L)[... 2 Re c_k ...]).
+    w = amp * amp
+    w[-1] *= 0.5
+    if beta <= 1.0:
+        # Stationary noise: σ is the standard deviation of the series.
+        var = (2.0 * w.sum()) / length**2
+        scale = sigma / math.sqrt(var)
+    else:
+        h = (beta - 1.0) / 2.0
+        var_step = (2.0 * np.sum(w * 4.0 * np.sin(np.pi * k / length) ** 2)) / length**2
+        scale = sigma * n ** (-h) / math.sqrt(var_step)
+    out = np.empty((batch, n + 1), dtype=dt)
+    np.multiply(series[:, : n + 1] if not periodic else series, scale, out=out[:, :n]
+                if periodic else out, casting="unsafe")
+    if periodic:
+        out[:, n] = out[:, 0]
+    out -= out[:, :1]
+    return out
+
+
+# --------------------------------------------------------------------------- exact
+def _fgn_eigenvalues(n: int, h: float) -> np.ndarray:
+    k = np.arange(n + 1, dtype=np.float64)
+    two_h = 2.0 * h
+    gamma = 0.5 * (np.abs(k + 1) ** two_h - 2.0 * k**two_h + np.abs(k - 1) ** two_h)
+    c = np.concatenate([gamma, gamma[-2:0:-1]])
+    lam = np.fft.rfft(c).real  # the circulant is symmetric, its spectrum real
+    # Davies–Harte's embedding is non-negative definite for fGn at every H; tiny
+    # negative values are rounding.
+    return np.clip(lam, 0.0, None)
+
+
+def _exact(
+    n_levels: int, h: float, sigma: float, batch: int, periodic: bool,
+    gen: np.random.Generator, dt: np.dtype,
+) -> np.ndarray:
+    n = 1 << n_levels
+    m = 2 * n
+    lam_half = _fgn_eigenvalues(n, h)  # (n + 1,) for frequencies 0..n of the 2n circulant
+    lam = np.concatenate([lam_half, lam_half[-2:0:-1]])
+    z = np.empty((batch, m), dtype=np.complex128)
+    z.real = gen.standard_normal((batch, m))
+    z.imag = gen.standard_normal((batch, m))
+    z *= np.sqrt(lam / m)
+    w = np.fft.fft(z, axis=-1)
+    fgn = w[:, :n].real
+    out = np.empty((batch, n + 1), dtype=dt)
+    out[:, 0] = 0
+    np.cumsum(fgn, axis=-1, out=fgn)
+    np.multiply(fgn, sigma * float(n) ** (-h), out=out[:, 1:], casting="unsafe")
+    if periodic:
+        t = np.linspace(0.0, 1.0, n + 1, dtype=dt)
+        out -= t * out[:, -1:]
+        out[:, -1] = out[:, 0]
+    return out
