@@ -14,11 +14,28 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 
 from leafwind import __version__
 from leafwind.errors import LeafwindError
+
+# Typer ≥ 0.2x vendors its own click; older releases raise click's exceptions. Accept both.
+_USAGE_ERRORS: tuple[type[BaseException], ...] = ()
+try:
+    from typer import TyperException as _TyperException
+
+    _USAGE_ERRORS += (_TyperException,)
+except ImportError:  # pragma: no cover - older typer
+    pass
+try:  # pragma: no cover - only where click is installed
+    import click as _click
+
+    _USAGE_ERRORS += (_click.ClickException,)
+    _EXITS: tuple[type[BaseException], ...] = (typer.Exit, _click.exceptions.Exit)
+    _ABORTS: tuple[type[BaseException], ...] = (typer.Abort, _click.exceptions.Abort)
+except ImportError:
+    _EXITS = (typer.Exit,)
+    _ABORTS = (typer.Abort,)
 
 app = typer.Typer(
     name="leafwind",
@@ -73,34 +90,71 @@ def noise_cmd(
     ] = None,
 ) -> None:
     """Generate 1/f^β noise (fractional Brownian motion) and report its fitted β and H."""
-    from leafwind.noise import cli_support
+    import numpy as np
+    from rich.console import Console
 
-    cli_support.run_noise(
-        output=output, method=method, beta=beta, hurst=hurst, levels=levels, count=count,
-        sigma=sigma, seed=seed, periodic=periodic, dtype=dtype, plot=plot,
-    )
+    from leafwind.export.arrays import check_array_path, save_array
+    from leafwind.noise import fbm, hurst_exponent, spectral_exponent
+    from leafwind.noise._params import check_dtype
+
+    out_path = check_array_path(output, "--output")
+    if plot is not None:
+        from leafwind.plot import check_png_path
+
+        check_png_path(plot, "--plot")
+    if count < 1:
+        fail(f"--count must be ≥ 1, got {count}")
+    x = fbm(levels, beta=beta, hurst=hurst, sigma=sigma, size=count, method=method,
+            periodic=periodic, rng=seed, dtype=check_dtype(dtype))
+    series = x[:, :-1] if periodic else x
+    b = np.atleast_1d(spectral_exponent(series)) if series.shape[-1] >= 64 else None
+    h = np.atleast_1d(hurst_exponent(series)) if series.shape[-1] >= 64 else None
+    png = None
+    if plot is not None:
+        from leafwind.plot import noise_figure
+
+        target = beta if beta is not None else 2 * float(hurst) + 1  # type: ignore[arg-type]
+        png = noise_figure(series, beta_target=target, method=method)
+    save_array(out_path, x)
+    if png is not None:
+        from leafwind.plot import save_png
+
+        save_png(plot, png)  # type: ignore[arg-type]
+    console = Console(stderr=False, highlight=False)
+    console.print(f"wrote {out_path} {x.shape} {x.dtype}")
+    if b is not None and h is not None:
+        console.print(f"fitted beta = {b.mean():.3f} ± {b.std():.3f}   "
+                      f"H = {h.mean():.3f} ± {h.std():.3f}   over {len(b)} series")
+    else:
+        console.print("series too short (< 64 samples) to fit β and H")
+    if plot is not None:
+        console.print(f"wrote {plot}")
 
 
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""
     try:
-        app(args=argv, standalone_mode=False)
+        result = app(args=argv, standalone_mode=False, prog_name="leafwind")
     except LeafwindError as exc:
-        typer.echo(f"leafwind: error: {exc}", err=True)
+        typer.echo(f"leafwind: error: {_one_line(str(exc))}", err=True)
         return 1
-    except click.exceptions.Abort:
+    except (KeyboardInterrupt, *_ABORTS):
         typer.echo("leafwind: interrupted", err=True)
         return 130
-    except KeyboardInterrupt:
-        typer.echo("leafwind: interrupted", err=True)
-        return 130
-    except click.exceptions.Exit as exc:
-        return int(exc.exit_code or 0)
-    except click.ClickException as exc:
-        typer.echo(f"leafwind: error: {exc.format_message()}", err=True)
+    except _EXITS as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except _USAGE_ERRORS as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            return main(["--help"])
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        typer.echo(f"leafwind: error: {_one_line(message)}", err=True)
         return 1
-    return 0
+    return int(result) if isinstance(result, int) else 0
+
+
+def _one_line(message: str) -> str:
+    return " ".join(message.split())
 
 
 def _console() -> None:  # pragma: no cover - thin wrapper

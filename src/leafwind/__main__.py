@@ -1,0 +1,5 @@
+"""``python -m leafwind``: the command line."""
+
+from leafwind.cli import _console
+
+_console()

@@ -1,0 +1,57 @@
+"""Package-level contracts: light imports, errors, the atomic writer, rng normalisation."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import leafwind
+from leafwind._io import atomic_path, write_bytes_atomic
+from leafwind._rng import as_generator
+from leafwind.errors import LeafwindError
+
+
+def test_import_is_light() -> None:
+    code = (
+        "import sys, leafwind, leafwind.noise\n"
+        "heavy = [m for m in ('moderngl', 'moderngl_window', 'glfw', 'imgui_bundle',"
+        " 'imageio_ffmpeg', 'matplotlib', 'skimage', 'pygltflib') if m in sys.modules]\n"
+        "print(','.join(heavy))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "", f"import leafwind pulled in: {out}"
+
+
+def test_version() -> None:
+    assert leafwind.__version__.count(".") == 2
+
+
+def test_errors_are_value_errors() -> None:
+    assert issubclass(leafwind.NoiseError, LeafwindError)
+    assert issubclass(LeafwindError, ValueError)
+
+
+def test_atomic_write_replaces_only_on_success(tmp_path: Path) -> None:
+    target = tmp_path / "a.bin"
+    write_bytes_atomic(target, b"first")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("interrupted")
+    assert target.read_bytes() == b"first"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.bin"]
+    write_bytes_atomic(target, b"second")
+    assert target.read_bytes() == b"second"
+
+
+def test_rng_normalisation() -> None:
+    g = np.random.default_rng(3)
+    assert as_generator(g) is g
+    assert as_generator(5).integers(1 << 30) == as_generator(5).integers(1 << 30)
+    for bad in (-1, 1.5, "seed", True):
+        with pytest.raises(LeafwindError, match="rng"):
+            as_generator(bad)  # type: ignore[arg-type]
