@@ -1,0 +1,189 @@
+"""Branches that sway, and the leaves they carry.
+
+World pose of a leaf (column vectors, right to left)::
+
+    world(t) = branch(t) · attachment · local(t)
+    branch_b(t) = branch_parent(b)(t) · rest_b · R_Y(φY_b(t)) · R_X(φX_b(t))
+
+A branch's frame has its origin at the branch's base and +Z along the branch (like the
+petiole); ``rest_b`` places that base in the parent's frame, and the sway turns the
+branch about its own base, so a child stays joined to its parent and a leaf's petiole base
+(the attachment's origin) stays on its twig for all t. The sway angles are
+``φ = A · N`` with bounded noise N, as for the leaves, from slower, smoother channels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind.errors import MotionError
+from leafwind.motion.leaf import ChannelDrive, LeafMotion, LeafSet
+from leafwind.motion.transforms import mat_inverse_rigid
+
+__all__ = ["BranchSet", "Poses", "Rig"]
+
+
+def _check_transforms(name: str, m: ArrayLike, n: int) -> NDArray[np.float64]:
+    a = np.asarray(m, dtype=np.float64)
+    if a.shape != (n, 4, 4):
+        raise MotionError(f"{name} must have shape ({n}, 4, 4), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise MotionError(f"{name} must be finite")
+    return a
+
+
+class BranchSet:
+    """``B`` branches in a tree (twig → branch → trunk, any depth).
+
+    Parameters
+    ----------
+    parent : array_like of int, shape (B,)
+        Index of each branch's parent, ``-1`` for a root; a parent comes before its
+        children (``parent[b] < b``).
+    rest_world : array_like of shape (B, 4, 4)
+        Each branch's frame at rest, in world coordinates (origin at its base, +Z along
+        it).
+    length, thickness : array_like of shape (B,)
+        Metres (thickness is the base diameter).
+    amplitude : array_like of shape (B, 2)
+        Sway amplitudes about the branch's X and Y, radians (0 for a static branch).
+    drives : tuple of 2 ChannelDrive, optional
+        Noise of the X and Y sway for the B branches; None when every amplitude is 0.
+    """
+
+    def __init__(self, parent: ArrayLike, rest_world: ArrayLike, length: ArrayLike,
+                 thickness: ArrayLike, amplitude: ArrayLike | None = None,
+                 drives: tuple[ChannelDrive, ChannelDrive] | None = None) -> None:
+        p = np.asarray(parent)
+        if p.ndim != 1 or not np.issubdtype(p.dtype, np.integer) or p.size == 0:
+            raise MotionError(f"parent must be a non-empty 1-D int array, got {p.dtype} {p.shape}")
+        n = p.size
+        if np.any(p >= np.arange(n)) or np.any(p < -1):
+            bad = int(np.flatnonzero((p >= np.arange(n)) | (p < -1))[0])
+            raise MotionError(
+                f"parent[{bad}] must be -1 or an earlier branch (< {bad}), got {int(p[bad])}"
+            )
+        self.parent = p.astype(np.intp)
+        self.rest_world = _check_transforms("rest_world", rest_world, n)
+        self.length = np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)).copy()
+        self.thickness = np.broadcast_to(np.asarray(thickness, dtype=np.float64), (n,)).copy()
+        amp = np.zeros((n, 2)) if amplitude is None else np.asarray(amplitude, dtype=np.float64)
+        if amp.shape != (n, 2) or np.any(amp < 0) or not np.all(np.isfinite(amp)):
+            raise MotionError(f"amplitude must be finite, ≥ 0, of shape ({n}, 2)")
+        if np.any(amp > 0) and (drives is None or len(drives) != 2
+                                or any(len(d) != n for d in drives)):
+            raise MotionError(f"swaying branches need two ChannelDrive objects for {n} branches")
+        self.amplitude = amp
+        self.drives = drives
+        # rest_b in the parent's frame (the parent's rest frame; world for roots).
+        parent_rest = np.where((self.parent >= 0)[:, None, None],
+                               self.rest_world[np.maximum(self.parent, 0)], np.eye(4))
+        self.rest = mat_inverse_rigid(parent_rest) @ self.rest_world
+        depth = np.zeros(n, dtype=np.intp)
+        for b in range(n):
+            if self.parent[b] >= 0:
+                depth[b] = depth[self.parent[b]] + 1
+        self._levels = [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1)]
+
+    def __len__(self) -> int:
+        return int(self.parent.size)
+
+    def sway_angles(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Sway angles (φX, φY) of every branch: ``(B, T, 2)``, ``|φ| ≤ amplitude``."""
+        t = np.asarray(times, dtype=np.float64)
+        out = np.zeros((len(self), t.size, 2))
+        if self.drives is not None:
+            for k in range(2):
+                out[..., k] = self.amplitude[:, k, None] * self.drives[k](t)
+        return out
+
+    def poses(self, times: ArrayLike) -> NDArray[np.float64]:
+        """World transforms of every branch frame at ``times``: ``(B, T, 4, 4)``."""
+        from leafwind.motion.leaf import mat_leaf_local
+
+        t = np.asarray(times, dtype=np.float64)
+        phi = self.sway_angles(t)
+        zeros = np.zeros((*phi.shape[:-1], 1))
+        # R_Y(φY) · R_X(φX): the leaf kernel with no twist and no displacement.
+        sway = mat_leaf_local(np.concatenate([phi, zeros], -1), np.zeros((*phi.shape[:-1], 2)))
+        local = self.rest[:, None] @ sway
+        out = np.empty_like(local)
+        for level in self._levels:
+            par = self.parent[level]
+            roots = par < 0
+            out[level[roots]] = local[level[roots]]
+            kids = level[~roots]
+            out[kids] = out[self.parent[kids]] @ local[kids]
+        return out
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Poses of a rig at ``T`` times (every array is float64).
+
+    Attributes
+    ----------
+    times : ndarray of shape (T,)
+    branch : ndarray of shape (B, T, 4, 4)
+        World transform of each branch frame.
+    base : ndarray of shape (L, T, 4, 4)
+        ``branch(t) · attachment``: each leaf's frame with no local motion (the twig
+        frame a glTF leaf node hangs under). Its origin is the petiole base.
+    local, noise, angles, displacement
+        As in :class:`~leafwind.motion.leaf.LeafMotion`.
+    world : ndarray of shape (L, T, 4, 4)
+        ``base · local``: the lamina's world transform.
+    """
+
+    times: NDArray[np.float64]
+    branch: NDArray[np.float64]
+    base: NDArray[np.float64]
+    local: NDArray[np.float64]
+    world: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    angles: NDArray[np.float64]
+    displacement: NDArray[np.float64]
+
+
+class Rig:
+    """Branches + leaves: everything that moves in a scene.
+
+    Parameters
+    ----------
+    branches : BranchSet
+    leaves : LeafSet
+        ``L`` leaves' motion.
+    branch_index : array_like of int, shape (L,)
+        The branch (twig) each leaf hangs on.
+    attachment : array_like of shape (L, 4, 4)
+        Each leaf's frame in its twig's frame (origin = petiole base on the twig); the
+        wind's downwind lean is already in it.
+    """
+
+    def __init__(self, branches: BranchSet, leaves: LeafSet, branch_index: ArrayLike,
+                 attachment: ArrayLike) -> None:
+        self.branches = branches
+        self.leaves = leaves
+        bi = np.asarray(branch_index)
+        if bi.shape != (len(leaves),) or not np.issubdtype(bi.dtype, np.integer):
+            raise MotionError(f"branch_index must be {len(leaves)} ints, got {bi.dtype} {bi.shape}")
+        if bi.size and (bi.min() < 0 or bi.max() >= len(branches)):
+            raise MotionError(f"branch_index must be in [0, {len(branches) - 1}]")
+        self.branch_index = bi.astype(np.intp)
+        self.attachment = _check_transforms("attachment", attachment, len(leaves))
+
+    def motion(self, times: ArrayLike) -> LeafMotion:
+        """The leaves' local motion alone (equations (9)-(13))."""
+        return self.leaves.evaluate(times)
+
+    def poses(self, times: ArrayLike) -> Poses:
+        """Every transform at ``times`` (T,): see :class:`Poses`."""
+        m = self.leaves.evaluate(times)
+        branch = self.branches.poses(m.times)
+        base = branch[self.branch_index] @ self.attachment[:, None]
+        world = base @ m.local
+        return Poses(times=m.times, branch=branch, base=base, local=m.local, world=world,
+                     noise=m.noise, angles=m.angles, displacement=m.displacement)

@@ -1,0 +1,281 @@
+"""Wind: direction, speed, gustiness, turbulence and sync, mapped onto the noise channels.
+
+The leaf parameters of :class:`~leafwind.motion.LeafMotionParams` are read as those of a
+*gentle breeze* (Beaufort 3, 4.5 m/s, turbulence 0.25), the paper's setting; a wind scales
+them:
+
+- amplitudes (W, D) by ``f(v) = tanh(v / 6) / tanh(4.5 / 6)`` (1 for the gentle breeze,
+  saturating at about 1.6 in a gale), with W capped at π/2;
+- periods by ``clip(sqrt(4.5 / v), 0.5, 3)`` (faster flutter in stronger wind);
+- β by ``−0.8 · (turbulence − 0.25)`` (more turbulent, rougher motion: finding 1),
+  kept inside (1.1, 2.9);
+- the mean downwind lean of each leaf (in its attachment, so eqs. (9)-(13) and their bounds
+  hold unchanged for the local motion): its tip turns towards the wind by
+  ``0.7 · (1 − exp(−v / 10))`` rad (at most the angle between them);
+- branch sway amplitude ``min(0.35, 0.004 · f(v) · length / thickness)`` radians: it grows
+  with length and falls with thickness.
+
+Gusts are one shared, slow channel per axis that travels along the wind: a leaf at
+position p feels it with the delay ``(p · direction) / speed``. ``gustiness`` is its mixing
+weight; ``sync`` mixes in a common, undelayed channel (1: all leaves in phase).
+
+Presets, a Beaufort-like ladder (speed at 10 m, m/s):
+
+==================  ========  =====  =========  ==========
+preset              Beaufort  speed  gustiness  turbulence
+==================  ========  =====  =========  ==========
+calm                0         0.2    0.05       0.10
+light-air           1         1.0    0.10       0.15
+light-breeze        2         2.5    0.15       0.20
+gentle-breeze       3         4.5    0.20       0.25
+moderate-breeze     4         7.0    0.25       0.30
+fresh-breeze        5         9.5    0.30       0.35
+strong-breeze       6         12.5   0.35       0.45
+near-gale           7         15.5   0.40       0.50
+gale                8         19.0   0.45       0.60
+==================  ========  =====  =========  ==========
+
+``breeze`` is an alias of ``gentle-breeze``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from leafwind._rng import RngLike
+from leafwind._validate import check_choice, check_int, check_real
+from leafwind.errors import MotionError
+from leafwind.motion.hierarchy import BranchSet, Rig
+from leafwind.motion.layouts import Layout
+from leafwind.motion.leaf import AXES, ChannelDrive, ChannelSpec, LeafMotionParams, LeafSet
+from leafwind.motion.transforms import mat_from_axis_angle, mat_inverse_rigid
+
+__all__ = ["PRESETS", "REFERENCE_SPEED", "Wind", "build_rig"]
+
+REFERENCE_SPEED = 4.5
+REFERENCE_TURBULENCE = 0.25
+
+#: name → (Beaufort number, speed m/s, gustiness, turbulence)
+PRESETS: dict[str, tuple[int, float, float, float]] = {
+    "calm": (0, 0.2, 0.05, 0.10),
+    "light-air": (1, 1.0, 0.10, 0.15),
+    "light-breeze": (2, 2.5, 0.15, 0.20),
+    "gentle-breeze": (3, 4.5, 0.20, 0.25),
+    "moderate-breeze": (4, 7.0, 0.25, 0.30),
+    "fresh-breeze": (5, 9.5, 0.30, 0.35),
+    "strong-breeze": (6, 12.5, 0.35, 0.45),
+    "near-gale": (7, 15.5, 0.40, 0.50),
+    "gale": (8, 19.0, 0.45, 0.60),
+}
+ALIASES = {"breeze": "gentle-breeze"}
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A wind over the scene.
+
+    Attributes
+    ----------
+    direction : tuple of 3 floats
+        Where the wind blows to (normalised; its vertical part is ignored).
+    speed : float
+        Mean speed, m/s, ≥ 0.
+    gustiness : float
+        Weight of the travelling gust in each leaf's noise, 0-1.
+    turbulence : float
+        0-1; lowers β (rougher motion).
+    sync : float
+        0 (leaves independent) to 1 (in phase).
+    seed : int
+        Seed of the gust and common channels.
+    """
+
+    direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    speed: float = REFERENCE_SPEED
+    gustiness: float = 0.2
+    turbulence: float = REFERENCE_TURBULENCE
+    sync: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.direction, dtype=np.float64)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise MotionError(f"direction must be 3 finite numbers, got {self.direction!r}")
+        if math.hypot(d[0], d[2]) < 1e-9:
+            raise MotionError(f"direction must have a horizontal part, got {self.direction!r}")
+        check_real("speed", self.speed, lo=0.0, hi=100.0, error=MotionError)
+        for name in ("gustiness", "turbulence", "sync"):
+            check_real(name, getattr(self, name), lo=0.0, hi=1.0, error=MotionError)
+        check_int("seed", self.seed, lo=0, error=MotionError)
+
+    @classmethod
+    def preset(cls, name: str, **changes: object) -> Wind:
+        """The named preset (see the module's table), with ``changes`` applied."""
+        key = ALIASES.get(name, name)
+        check_choice("wind preset", key, (*PRESETS, *ALIASES), error=MotionError)
+        _, speed, gust, turb = PRESETS[key]
+        return replace(cls(speed=speed, gustiness=gust, turbulence=turb), **changes)
+
+    @property
+    def unit_direction(self) -> NDArray[np.float64]:
+        """Horizontal unit vector the wind blows towards, shape (3,)."""
+        d = np.array([self.direction[0], 0.0, self.direction[2]], dtype=np.float64)
+        return d / np.linalg.norm(d)
+
+    @property
+    def strength(self) -> float:
+        """``f(v)``: the amplitude factor, 1 for the gentle breeze."""
+        return math.tanh(self.speed / 6.0) / math.tanh(REFERENCE_SPEED / 6.0)
+
+    @property
+    def period_factor(self) -> float:
+        return float(np.clip(math.sqrt(REFERENCE_SPEED / max(self.speed, 1e-6)), 0.5, 3.0))
+
+    @property
+    def lean_angle(self) -> float:
+        """Mean downwind turn of a leaf's tip, radians."""
+        return 0.7 * (1.0 - math.exp(-self.speed / 10.0))
+
+    def channel(self, spec: ChannelSpec) -> ChannelSpec:
+        """``spec`` as this wind changes it (β and period)."""
+        beta = float(np.clip(spec.beta - 0.8 * (self.turbulence - REFERENCE_TURBULENCE),
+                             1.1, 2.9))
+        if abs(self.turbulence - REFERENCE_TURBULENCE) < 1e-12:
+            beta = spec.beta
+        return replace(spec, beta=beta, period=spec.period * self.period_factor)
+
+    def leaf(self, params: LeafMotionParams) -> LeafMotionParams:
+        """``params`` (read as a gentle breeze's) in this wind."""
+        f = self.strength
+        w = {k: min(getattr(params, k) * f, math.pi / 2) for k in ("wx", "wy", "wr")}
+        return replace(params, dx=params.dx * f, dy=params.dy * f,
+                       **w, **{ax: self.channel(getattr(params, ax)) for ax in AXES})
+
+    def delays(self, positions: NDArray) -> NDArray[np.float64]:
+        """Gust arrival delay of points ``(N, 3)``: position along the wind / speed, (N,)."""
+        along = np.asarray(positions, dtype=np.float64) @ self.unit_direction
+        if self.speed <= 0.0:
+            return np.zeros(along.shape)
+        return along / self.speed
+
+    def gust_spec(self, axis: int) -> ChannelSpec:
+        """The slow gust channel of an axis (0, 1, 2 = X, Y, R)."""
+        return ChannelSpec(beta=2.6, period=max(32.0, 4 * 8.0 * self.period_factor),
+                           seed=_seed_int(self.seed, 1, axis), rate=8.0)
+
+
+def _seed_int(*key: int) -> int:
+    return int(np.random.SeedSequence(list(key)).generate_state(1)[0])
+
+
+def _drive(spec: ChannelSpec, n: int, *, seed: int, axis: int, bank_size: int,
+           wind: Wind, delays: NDArray, single: bool) -> ChannelDrive:
+    if single:
+        bank = (spec.channel(),)
+        index = np.zeros(n, dtype=np.intp)
+        offset = np.zeros(n)
+    else:
+        k = max(1, min(bank_size, n))
+        bank = tuple(replace(spec, seed=_seed_int(seed, axis, j)).channel() for j in range(k))
+        g = np.random.default_rng(np.random.SeedSequence([seed, 100 + axis]))
+        # Contiguous blocks: one vectorised call per bank channel; the random offsets
+        # (spread over a period) make the leaves of one block independent-looking.
+        index = (np.arange(n) * k // n).astype(np.intp)
+        offset = spec.period * g.random(n)
+    gust = common = None
+    if wind.gustiness > 0 and wind.speed > 0:
+        gust = replace(wind.gust_spec(axis), method=spec.method).channel()
+    if wind.sync > 0:
+        common = bank[0]
+    return ChannelDrive(bank, index, offset, gust=gust, gust_weight=wind.gustiness if gust else 0.0,
+                        delay=delays, common=common, common_weight=wind.sync)
+
+
+def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind | None = None,
+              *, rng: RngLike = 0, variation: float = 0.2, bank_size: int = 8,
+              branch_channel: ChannelSpec | None = None) -> Rig:
+    """Turn a layout at rest into a :class:`Rig` moving in ``wind``.
+
+    Parameters
+    ----------
+    layout : Layout
+    leaf : LeafMotionParams, optional
+        The species' motion parameters in a gentle breeze (default: *Cornus walteri*).
+    wind : Wind, optional
+        Default: the gentle breeze.
+    rng : int
+        Seed of every per-leaf draw (amplitude spread, noise offsets, bank channels),
+        drawn in leaf order, never from positions.
+    variation : float
+        Relative spread of the per-leaf amplitudes, 0-1.
+    bank_size : int
+        Noise channels per axis shared by the leaves (each at its own offset).
+    branch_channel : ChannelSpec, optional
+        Base channel of the branch sway (default β 2.6, period 12 s: slower and smoother
+        than the leaves).
+
+    Notes
+    -----
+    A layout with one leaf uses the leaf's channel specs exactly (their seeds and phases),
+    so the single-leaf scene is the paper's setting.
+    """
+    if not isinstance(layout, Layout):
+        raise MotionError(f"layout must be a Layout, got {type(layout).__name__}")
+    leaf = LeafMotionParams() if leaf is None else leaf
+    wind = Wind() if wind is None else wind
+    if not isinstance(rng, int) or isinstance(rng, bool) or rng < 0:
+        raise MotionError(f"rng must be a non-negative int seed, got {rng!r}")
+    var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
+    k = check_int("bank_size", bank_size, lo=1, hi=256, error=MotionError)
+    seed = int(rng)
+    n = layout.n_leaves
+    p = wind.leaf(leaf)
+
+    # Per-leaf amplitude spread, drawn from the seed in leaf order.
+    g = np.random.default_rng(np.random.SeedSequence([seed, 7]))
+    spread = 1.0 + var * g.uniform(-1.0, 1.0, size=(6, n)) if n > 1 else np.ones((6, n))
+    base_pos = layout.leaf_rest[:, :3, 3]
+    delays = wind.delays(base_pos)
+    single = n == 1
+    drives = tuple(
+        _drive(getattr(p, ax), n, seed=seed, axis=i, bank_size=k, wind=wind, delays=delays,
+               single=single)
+        for i, ax in enumerate(AXES)
+    )
+    leaves = LeafSet(
+        wx=np.minimum(p.wx * spread[0], math.pi), wy=np.minimum(p.wy * spread[1], math.pi),
+        wr=np.minimum(p.wr * spread[2], math.pi), dx=p.dx * spread[3], dy=p.dy * spread[4],
+        a=p.a * spread[5], drives=drives,
+    )
+
+    # Branches: amplitude from length / thickness and the wind; slow, smooth channels.
+    bspec = wind.channel(branch_channel or ChannelSpec(beta=2.6, period=12.0, seed=11))
+    b = layout.parent.size
+    amp = np.minimum(0.35, 0.004 * wind.strength * layout.branch_length / layout.branch_thickness)
+    amplitude = np.stack([amp, 0.6 * amp], -1)
+    bdelay = wind.delays(layout.branch_rest[:, :3, 3])
+    bdrives = tuple(
+        _drive(bspec, b, seed=seed + 1, axis=10 + i, bank_size=k, wind=wind, delays=bdelay,
+               single=False)
+        for i in range(2)
+    )
+    branches = BranchSet(layout.parent, layout.branch_rest, layout.branch_length,
+                         layout.branch_thickness, amplitude, bdrives)
+
+    # Downwind lean, in the attachment: the tip turns towards the wind about the petiole
+    # base, so the base stays on the twig.
+    rest = layout.leaf_rest.copy()
+    lean = wind.lean_angle
+    if lean > 0:
+        z = rest[:, :3, 2]
+        w = wind.unit_direction
+        axis = np.cross(z, w)
+        ang = np.minimum(lean, np.arccos(np.clip(z @ w, -1.0, 1.0)))
+        rot = mat_from_axis_angle(axis, ang)
+        rest[:, :3, :3] = rot[:, :3, :3] @ rest[:, :3, :3]
+    attachment = mat_inverse_rigid(layout.branch_rest[layout.leaf_branch]) @ rest
+    return Rig(branches, leaves, layout.leaf_branch, attachment)
