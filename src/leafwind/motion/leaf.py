@@ -226,6 +226,16 @@ class ChannelDrive:
         bounds = np.searchsorted(self.index[order], np.arange(len(bank) + 1))
         self._groups = [order[bounds[k]:bounds[k + 1]] for k in range(len(bank))]
         self._contiguous = bool(np.all(np.diff(self.index) >= 0))
+        self._slopes: dict[int, NDArray] = {}
+
+    def _eval(self, channel: Any, t: NDArray, out: NDArray | None = None) -> NDArray:
+        from leafwind.noise import loop_interp, loop_slopes
+
+        slopes = self._slopes.get(id(channel))
+        if slopes is None:
+            slopes = self._slopes[id(channel)] = loop_slopes(channel.table)
+        u = (t + channel.phase) * (channel.table.shape[-1] / channel.period)
+        return loop_interp(channel.table, u, slopes=slopes, out=out)
 
     @classmethod
     def single(cls, channel: Any) -> ChannelDrive:
@@ -234,11 +244,6 @@ class ChannelDrive:
 
     def __len__(self) -> int:
         return int(self.index.size)
-
-    @staticmethod
-    def _u(channel: Any, t: NDArray) -> NDArray:
-        table = channel.table
-        return (t + channel.phase) * (table.shape[-1] / channel.period)
 
     def __call__(self, times: ArrayLike) -> NDArray[np.float64]:
         """Noise of every leaf at ``times``.
@@ -252,8 +257,6 @@ class ChannelDrive:
         -------
         ndarray of shape (L, T), |values| ≤ 1
         """
-        from leafwind.noise import loop_interp
-
         t = np.asarray(times, dtype=np.float64)
         if t.ndim != 1:
             raise MotionError(f"times must be 1-D, got shape {t.shape}")
@@ -264,21 +267,17 @@ class ChannelDrive:
                 continue
             tt = t[None, :] + self.offset[g, None]
             if self._contiguous:
-                sl = slice(int(g[0]), int(g[-1]) + 1)
-                loop_interp(channel.table, self._u(channel, tt), out=out[sl])
+                self._eval(channel, tt, out=out[int(g[0]):int(g[-1]) + 1])
             else:
-                out[g] = loop_interp(channel.table, self._u(channel, tt))
+                out[g] = self._eval(channel, tt)
         s = self.common_weight
         if s > 0.0:
-            common = loop_interp(self.common.table, self._u(self.common, t))
             out *= 1.0 - s
-            out += s * common
+            out += s * self._eval(self.common, t)
         g = self.gust_weight
         if g > 0.0:
-            late = t[None, :] - self.delay[:, None]
-            gust = loop_interp(self.gust.table, self._u(self.gust, late))
             out *= 1.0 - g
-            out += g * gust
+            out += g * self._eval(self.gust, t[None, :] - self.delay[:, None])
         return out
 
 
