@@ -38,11 +38,11 @@ def run(quick: bool = False) -> list[dict]:
             if quick and levels == 22:
                 methods = ("mpd",)
             for m in methods:
-                fns[m] = lambda m=m, d=dtype: fbm(levels, beta=2.0, size=size, method=m,
-                                                  rng=1, dtype=d)
+                fns[m] = lambda m=m, d=dtype, lv=levels, sz=size: fbm(
+                    lv, beta=2.0, size=sz, method=m, rng=1, dtype=d)
             if colorednoise is not None and dtype == np.float64:
-                fns["colorednoise"] = lambda: colorednoise.powerlaw_psd_gaussian(
-                    2.0, shape, random_state=1)
+                fns["colorednoise"] = lambda sh=shape: colorednoise.powerlaw_psd_gaussian(
+                    2.0, sh, random_state=1)
             best = interleaved_min(fns, repeats if levels < 22 else max(3, repeats // 2))
             for name, sec in best.items():
                 if name == "rng":
