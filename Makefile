@@ -7,6 +7,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench clean
 
+# The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
+NODE_STAMP := tools/node_modules/.installed
+
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
@@ -20,7 +23,11 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
 
-test: lint
+$(NODE_STAMP): tools/package.json tools/package-lock.json
+	cd tools && npm ci --no-audit --no-fund --loglevel=error
+	touch $(NODE_STAMP)
+
+test: lint $(NODE_STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
