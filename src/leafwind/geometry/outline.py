@@ -1,0 +1,545 @@
+"""Leaf outlines: ordered boundary points of the lamina, validated and normalised.
+
+An outline is an ndarray of shape (K, 2), float64, metres, in the lamina plane of the leaf's
+local frame (``docs/conventions.md``): column 0 is local X (across the lamina), column 1 the
+distance along the midrib from the petiole attachment, which is the origin. In 3-D the point
+``(u, v)`` sits at ``(u, 0, petiole_length + v)``.
+
+:func:`normalize_outline` is the gate every outline passes: it returns the points in
+counter-clockwise order (positive shoelace area in the (u, v) plane), without repeated or
+collinear points, or raises :class:`~leafwind.errors.GeometryError` naming the offending
+point indices (indices into the array the caller gave).
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind._validate import check_choice, check_int, check_real
+from leafwind.errors import GeometryError
+
+__all__ = [
+    "UNITS",
+    "load_outline",
+    "normalize_outline",
+    "outline_dimensions",
+    "polygon_area",
+    "resample_outline",
+    "simplify_outline",
+]
+
+#: Length units an outline file may be in, with their size in metres.
+UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+# Relative tolerance (of the outline's size) under which points coincide or three points
+# are collinear; far below any traced or photographed detail, far above float64 noise.
+_REL_TOL = 1e-10
+# Coordinates beyond this (metres: a million km) are a unit mistake, and their products
+# would overflow float64 in the geometric tests.
+_MAX_COORD = 1e9
+
+
+def polygon_area(points: ArrayLike) -> float:
+    """Signed shoelace area of a closed polygon; positive when counter-clockwise.
+
+    Parameters
+    ----------
+    points : array_like of shape (K, 2)
+
+    Returns
+    -------
+    float
+        ``0.5 * sum(x_i * y_{i+1} - x_{i+1} * y_i)``, in the square of the points' unit.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    # Centre first: the cross products then do not cancel catastrophically far from 0.
+    q = p - p.mean(axis=0)
+    x, y = q[:, 0], q[:, 1]
+    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _as_points(points: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        p = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"{name} must be an array of (x, y) points: {exc}") from None
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise GeometryError(f"{name} must have shape (K, 2), got {p.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if bad.size:
+        raise GeometryError(
+            f"{name} has non-finite coordinates at point indices {_fmt_idx(bad)}"
+        )
+    huge = np.flatnonzero(np.any(np.abs(p) > _MAX_COORD, axis=1))
+    if huge.size:
+        raise GeometryError(
+            f"{name} coordinates must be within ±{_MAX_COORD:g} (metres), got "
+            f"{np.abs(p[huge]).max():g} at point indices {_fmt_idx(huge)}"
+        )
+    return p
+
+
+def _fmt_idx(idx: ArrayLike, limit: int = 10) -> str:
+    items = [int(i) for i in np.asarray(idx).ravel()]
+    text = ", ".join(str(i) for i in items[:limit])
+    return f"[{text}{', ...' if len(items) > limit else ''}]"
+
+
+def normalize_outline(
+    points: ArrayLike,
+    *,
+    tolerance: float | None = None,
+    max_points: int | None = None,
+    resample: int | None = None,
+    name: str = "outline",
+) -> NDArray[np.float64]:
+    """Validate an outline and return it cleaned and counter-clockwise.
+
+    Steps: repeated points (consecutive, and a closing copy of the first) are dropped;
+    collinear points are dropped; the polygon must then have at least 3 points, a
+    non-zero area and no self-intersection; it is put in counter-clockwise order; then
+    optionally simplified (Douglas–Peucker, ``tolerance`` / ``max_points``) and resampled.
+
+    Parameters
+    ----------
+    points : array_like of shape (K, 2)
+        Boundary points in order (either direction), metres.
+    tolerance : float, optional
+        Douglas–Peucker tolerance in metres (see :func:`simplify_outline`).
+    max_points : int, optional
+        Keep at most this many points (Douglas–Peucker by rank).
+    resample : int, optional
+        Resample to this many points equally spaced along the perimeter (after
+        simplification).
+    name : str
+        Name used in error messages.
+
+    Returns
+    -------
+    ndarray of shape (K', 2), float64
+        Counter-clockwise, no repeated or collinear points, starting at the point nearest
+        the attachment (the origin).
+
+    Raises
+    ------
+    GeometryError
+        Wrong shape, non-finite values, fewer than 3 distinct points, zero area or a
+        self-intersection; the message names the offending indices of ``points``.
+    """
+    p = _as_points(points, name)
+    orig = np.arange(len(p))
+    if len(p) == 0:
+        raise GeometryError(f"{name} needs at least 3 distinct points, got 0")
+    scale = float(np.max(np.ptp(p, axis=0))) if len(p) > 1 else 0.0
+    eps = _REL_TOL * max(scale, 1e-300)
+
+    # Repeated points: drop each point equal to its predecessor (cyclically).
+    keep = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1) > eps
+    if not keep.any():
+        keep[0] = True
+    p, orig = p[keep], orig[keep]
+    if len(p) < 3:
+        raise GeometryError(
+            f"{name} needs at least 3 distinct points, got {len(p)} "
+            f"(at point indices {_fmt_idx(orig)})"
+        )
+
+    # Collinear points on a straight run (not spikes, which fold back: those are reported
+    # as self-intersections below).
+    while len(p) >= 3:
+        e_in = p - np.roll(p, 1, axis=0)
+        e_out = np.roll(p, -1, axis=0) - p
+        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        dot = np.sum(e_in * e_out, axis=1)
+        norm = np.linalg.norm(e_in, axis=1) * np.linalg.norm(e_out, axis=1)
+        straight = (np.abs(cross) <= _REL_TOL * norm) & (dot > 0)
+        if not straight.any():
+            break
+        if straight.all():
+            break
+        p, orig = p[~straight], orig[~straight]
+
+    area = polygon_area(p) if len(p) >= 3 else 0.0
+    # All points on one line: the farthest point from that through p[0] and the point
+    # farthest from p[0] is (almost) on it.
+    q = p - p[0]
+    far = q[int(np.argmax(np.einsum("ij,ij->i", q, q)))] if len(p) else np.zeros(2)
+    spread = float(np.abs(q[:, 0] * far[1] - q[:, 1] * far[0]).max()) if len(p) else 0.0
+    if len(p) < 3 or spread <= _REL_TOL * max(scale, 1e-300) ** 2:
+        raise GeometryError(
+            f"{name} has zero area: its points are collinear "
+            f"(point indices {_fmt_idx(orig)})"
+        )
+    _check_simple(p, orig, name)
+    if abs(area) <= _REL_TOL * max(scale, 1e-300) ** 2:
+        raise GeometryError(f"{name} has zero area (point indices {_fmt_idx(orig)})")
+    if area < 0:
+        p, orig = p[::-1], orig[::-1]
+    # Start at the point nearest the attachment, so outlines compare and simplify stably.
+    start = int(np.argmin(np.einsum("ij,ij->i", p, p)))
+    p = np.roll(p, -start, axis=0)
+    if tolerance is not None or max_points is not None:
+        p = simplify_outline(p, tolerance, max_points=max_points)
+    if resample is not None:
+        p = resample_outline(p, resample)
+    return np.ascontiguousarray(p)
+
+
+def _check_simple(p: NDArray[np.float64], orig: NDArray[np.intp], name: str) -> None:
+    """Raise if the closed polygon ``p`` folds back on itself or two edges meet."""
+    k = len(p)
+    a, b = p, np.roll(p, -1, axis=0)
+    # Spikes: adjacent edges collinear and reversed.
+    e_in = p - np.roll(p, 1, axis=0)
+    e_out = b - p
+    cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+    norm = np.linalg.norm(e_in, axis=1) * np.linalg.norm(e_out, axis=1)
+    spike = np.flatnonzero((np.abs(cross) <= _REL_TOL * norm) & (np.sum(e_in * e_out, 1) < 0))
+    if spike.size:
+        i = int(spike[0])
+        raise GeometryError(
+            f"{name} self-intersects: it folds back on itself at point {orig[i]} "
+            f"(between points {orig[i - 1]} and {orig[(i + 1) % k]})"
+        )
+
+    def orient(p0, p1, q):
+        return (p1[..., 0] - p0[..., 0]) * (q[..., 1] - p0[..., 1]) - (
+            p1[..., 1] - p0[..., 1]
+        ) * (q[..., 0] - p0[..., 0])
+
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    chunk = max(1, 2_000_000 // max(k, 1))
+    j = np.arange(k)
+    for start in range(0, k, chunk):
+        i = np.arange(start, min(k, start + chunk))[:, None]
+        # Non-adjacent pairs with j > i.
+        pair = (j[None, :] > i + 1) & ~((i == 0) & (j[None, :] == k - 1))
+        if not pair.any():
+            continue
+        lo_i, hi_i = lo[i[:, 0]][:, None, :], hi[i[:, 0]][:, None, :]
+        overlap = np.all((lo_i <= hi[None, :, :]) & (lo[None, :, :] <= hi_i), axis=2)
+        cand = pair & overlap
+        if not cand.any():
+            continue
+        ii, jj = np.nonzero(cand)
+        ii = ii + start
+        a1, b1, a2, b2 = a[ii], b[ii], a[jj], b[jj]
+        o1, o2 = orient(a1, b1, a2), orient(a1, b1, b2)
+        o3, o4 = orient(a2, b2, a1), orient(a2, b2, b1)
+        hit = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+        if hit.any():
+            h = int(np.flatnonzero(hit)[0])
+            e1, e2 = int(ii[h]), int(jj[h])
+            raise GeometryError(
+                f"{name} self-intersects: edge from point {orig[e1]} to {orig[(e1 + 1) % k]} "
+                f"meets edge from point {orig[e2]} to {orig[(e2 + 1) % k]}"
+            )
+
+
+def _seg_dist(pts: NDArray, a: NDArray, b: NDArray) -> NDArray:
+    d = b - a
+    dd = float(d @ d)
+    t = np.zeros(len(pts)) if dd == 0 else np.clip((pts - a) @ d / dd, 0.0, 1.0)
+    return np.linalg.norm(pts - (a + t[:, None] * d), axis=1)
+
+
+def simplify_outline(
+    points: ArrayLike, tolerance: float | None = None, *, max_points: int | None = None
+) -> NDArray[np.float64]:
+    """Douglas–Peucker simplification of a closed outline.
+
+    The point nearest the origin (the attachment) and the point farthest from it (the tip)
+    are always kept. Points are then added in Douglas–Peucker order, the one farthest from
+    the current simplified polygon first, until every dropped point lies within
+    ``tolerance`` of it, or ``max_points`` points are kept, whichever comes first.
+
+    Parameters
+    ----------
+    points : array_like of shape (K, 2)
+        A valid outline (see :func:`normalize_outline`).
+    tolerance : float, optional
+        Maximum distance (metres) of a dropped point from the simplified outline, ≥ 0.
+    max_points : int, optional
+        At most this many points (≥ 3).
+
+    Returns
+    -------
+    ndarray of shape (K', 2), float64
+        The kept points in their original order; K' ≥ 3.
+
+    References
+    ----------
+    D. H. Douglas and T. K. Peucker, "Algorithms for the reduction of the number of points
+    required to represent a digitized line or its caricature", Cartographica 10(2), 1973.
+    """
+    p = _as_points(points, "points")
+    if tolerance is None and max_points is None:
+        return p.copy()
+    tol = -1.0 if tolerance is None else check_real(
+        "tolerance", tolerance, lo=0.0, error=GeometryError
+    )
+    cap = len(p) if max_points is None else check_int(
+        "max_points", max_points, lo=3, error=GeometryError
+    )
+    k = len(p)
+    if k <= 3:
+        return p.copy()
+    i0 = int(np.argmin(np.einsum("ij,ij->i", p, p)))
+    i1 = int(np.argmax(np.linalg.norm(p - p[i0], axis=1)))
+    kept = {i0, i1}
+    heap: list[tuple[float, int, int, int]] = []
+
+    def push(s: int, e: int) -> None:
+        n = (e - s) % k
+        if n < 2:
+            return
+        idx = (s + np.arange(1, n)) % k
+        d = _seg_dist(p[idx], p[s], p[e])
+        m = int(np.argmax(d))
+        heapq.heappush(heap, (-float(d[m]), s, e, int(idx[m])))
+
+    push(i0, i1)
+    push(i1, i0)
+    while heap and len(kept) < cap:
+        negd, s, e, m = heapq.heappop(heap)
+        if -negd <= tol and len(kept) >= 3:
+            break
+        kept.add(m)
+        push(s, m)
+        push(m, e)
+    order = sorted(kept, key=lambda i: (i - i0) % k)
+    return p[order]
+
+
+def resample_outline(points: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``n`` points equally spaced along the closed outline's perimeter.
+
+    Starts at the point nearest the origin and keeps the outline's direction. Corners
+    between samples are cut, so the area shrinks slightly for small ``n``.
+
+    Parameters
+    ----------
+    points : array_like of shape (K, 2)
+    n : int
+        Number of points, ≥ 3.
+
+    Returns
+    -------
+    ndarray of shape (n, 2), float64
+    """
+    p = _as_points(points, "points")
+    n = check_int("resample", n, lo=3, error=GeometryError)
+    if len(p) < 3:
+        raise GeometryError(f"points needs at least 3 points to resample, got {len(p)}")
+    i0 = int(np.argmin(np.einsum("ij,ij->i", p, p)))
+    p = np.roll(p, -i0, axis=0)
+    closed = np.vstack([p, p[:1]])
+    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], n, endpoint=False)
+    return np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
+
+
+def outline_dimensions(points: ArrayLike) -> tuple[float, float]:
+    """Length (extent along the midrib, column 1) and width (extent across, column 0).
+
+    Parameters
+    ----------
+    points : array_like of shape (K, 2)
+
+    Returns
+    -------
+    (length, width) : tuple of float, metres
+    """
+    p = _as_points(points, "points")
+    return float(np.ptp(p[:, 1])), float(np.ptp(p[:, 0]))
+
+
+# ------------------------------------------------------------------------------- files
+def load_outline(
+    path: str | os.PathLike[str],
+    *,
+    units: str | None = None,
+    scale: float = 1.0,
+    tolerance: float | None = None,
+    max_points: int | None = None,
+    resample: int | None = None,
+) -> NDArray[np.float64]:
+    """Read an outline from a CSV, JSON or SVG file and normalise it.
+
+    Formats:
+
+    - **CSV** (``.csv``, ``.txt``): two columns ``u, v`` (comma, semicolon or whitespace
+      separated); non-numeric header lines are skipped.
+    - **JSON** (``.json``): a list of ``[u, v]`` pairs, or an object
+      ``{"points": [[u, v], ...], "units": "cm"}``.
+    - **SVG** (``.svg``): the first ``<polygon>``/``<polyline>`` ``points`` attribute or
+      ``<path>`` ``d`` (commands M, L, H, V, Z, absolute or relative; curves are not
+      supported). An SVG is read as a drawing of the upper side, tip up (like a photo):
+      drawing coordinates (x, y) become ``(u, v) = (-x, -y)``.
+
+    Coordinates are in the leaf frame: u across, v along the midrib, the petiole attachment
+    at the origin.
+
+    Parameters
+    ----------
+    path : path-like
+    units : {"m", "cm", "mm", "in"}, optional
+        Unit of the file's numbers; default the JSON file's ``"units"``, else metres.
+    scale : float
+        Extra factor applied after the unit conversion (> 0).
+    tolerance, max_points, resample
+        Passed to :func:`normalize_outline`.
+
+    Returns
+    -------
+    ndarray of shape (K, 2), float64, metres
+    """
+    path = Path(path)
+    scale = check_real("scale", scale, lo=0.0, lo_open=True, error=GeometryError)
+    if units is not None:
+        check_choice("units", units, tuple(UNITS), error=GeometryError)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise GeometryError(f"cannot read outline file {str(path)!r}: {exc.strerror}") from None
+    suffix = path.suffix.lower()
+    file_units = None
+    if suffix == ".json":
+        pts, file_units = _parse_json(text, path)
+    elif suffix == ".svg":
+        pts = _parse_svg(text, path)
+    elif suffix in (".csv", ".txt", ".tsv"):
+        pts = _parse_csv(text, path)
+    else:
+        raise GeometryError(
+            f"outline file must end in .csv, .txt, .json or .svg, got {str(path)!r}"
+        )
+    unit = units or file_units or "m"
+    if unit not in UNITS:
+        raise GeometryError(f"units in {str(path)!r} must be one of {list(UNITS)}, got {unit!r}")
+    pts = _as_points(pts, f"outline in {path.name}") * (UNITS[unit] * scale)
+    return normalize_outline(
+        pts, tolerance=tolerance, max_points=max_points, resample=resample,
+        name=f"outline in {path.name}",
+    )
+
+
+def _parse_csv(text: str, path: Path) -> NDArray[np.float64]:
+    rows = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        fields = [f for f in re.split(r"[,;\s]+", line) if f]
+        try:
+            vals = [float(f) for f in fields]
+        except ValueError:
+            if rows:
+                raise GeometryError(
+                    f"{path.name} line {lineno}: expected two numbers, got {line!r}"
+                ) from None
+            continue  # a header line
+        if len(vals) != 2:
+            raise GeometryError(
+                f"{path.name} line {lineno}: expected two numbers, got {len(vals)}"
+            )
+        rows.append(vals)
+    return np.array(rows, dtype=np.float64).reshape(-1, 2)
+
+
+def _parse_json(text: str, path: Path) -> tuple[NDArray[np.float64], str | None]:
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise GeometryError(f"{path.name} is not valid JSON: {exc}") from None
+    units = None
+    if isinstance(data, dict):
+        units = data.get("units")
+        if units is not None and not isinstance(units, str):
+            raise GeometryError(f"{path.name}: 'units' must be a string, got {units!r}")
+        if "points" not in data:
+            raise GeometryError(f"{path.name}: expected a 'points' list")
+        data = data["points"]
+    if not isinstance(data, list):
+        raise GeometryError(f"{path.name}: expected a list of [u, v] points")
+    if data and all(isinstance(d, dict) for d in data):
+        try:
+            data = [[d["x"], d["y"]] for d in data]
+        except KeyError:
+            raise GeometryError(f"{path.name}: point objects need 'x' and 'y'") from None
+    return _as_points(data, f"points in {path.name}"), units
+
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def _parse_svg(text: str, path: Path) -> NDArray[np.float64]:
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise GeometryError(f"{path.name} is not valid SVG: {exc}") from None
+    for el in root.iter():
+        tag = el.tag.rsplit("}", 1)[-1]
+        if tag in ("polygon", "polyline") and el.get("points"):
+            nums = [float(x) for x in re.findall(_NUM, el.get("points", ""))]
+            if len(nums) % 2:
+                raise GeometryError(f"{path.name}: <{tag}> points has an odd count")
+            pts = np.array(nums).reshape(-1, 2)
+            return pts * [-1.0, -1.0]
+        if tag == "path" and el.get("d"):
+            return _svg_path(el.get("d", ""), path) * [-1.0, -1.0]
+    raise GeometryError(f"{path.name}: no <polygon>, <polyline> or <path> found")
+
+
+def _svg_path(d: str, path: Path) -> NDArray[np.float64]:
+    tokens = re.findall(rf"[A-Za-z]|{_NUM}", d)
+    pts: list[tuple[float, float]] = []
+    cur = (0.0, 0.0)
+    cmd = None
+    i = 0
+
+    def num() -> float:
+        nonlocal i
+        if i >= len(tokens) or tokens[i].isalpha():
+            raise GeometryError(f"{path.name}: path data ends early or is malformed")
+        i += 1
+        return float(tokens[i - 1])
+
+    while i < len(tokens):
+        if tokens[i].isalpha():
+            cmd = tokens[i]
+            i += 1
+            if cmd in "Zz":
+                break
+            if cmd not in "MmLlHhVv":
+                raise GeometryError(
+                    f"{path.name}: path command {cmd!r} is not supported (only M, L, H, V, Z)"
+                )
+        if cmd is None:
+            raise GeometryError(f"{path.name}: path data must start with a command")
+        rel = cmd.islower()
+        c = cmd.upper()
+        if c in "ML":
+            x, y = num(), num()
+            cur = (cur[0] + x, cur[1] + y) if rel else (x, y)
+        elif c == "H":
+            x = num()
+            cur = (cur[0] + x if rel else x, cur[1])
+        elif c == "V":
+            y = num()
+            cur = (cur[0], cur[1] + y if rel else y)
+        pts.append(cur)
+        if cmd in "Mm":
+            cmd = "l" if rel else "L"  # implicit lineto after moveto
+    return np.array(pts, dtype=np.float64).reshape(-1, 2)
