@@ -131,6 +131,62 @@ def noise_cmd(
         console.print(f"wrote {plot}")
 
 
+# ------------------------------------------------------------------ poses, scene
+scene_app = typer.Typer(help="Scene files: print the default, check one.", no_args_is_help=True)
+app.add_typer(scene_app, name="scene")
+
+
+@scene_app.command("default")
+def scene_default_cmd() -> None:
+    """Print the embedded default scene as a commented TOML file to start from."""
+    from leafwind.scene import default_scene_text
+
+    typer.echo(default_scene_text(), nl=False)
+
+
+@scene_app.command("check")
+def scene_check_cmd(
+    file: Annotated[Path, typer.Argument(help="Scene file (.toml).")],
+) -> None:
+    """Validate a scene file: one line saying what is wrong, or a summary."""
+    from leafwind.scene import load_scene
+
+    scene = load_scene(file)
+    rig = scene.rig
+    c = scene.config
+    typer.echo(f"{file}: ok: {scene.n_leaves} leaves on {len(rig.branches)} branches, "
+               f"{c.layout.kind} layout, wind {c.wind.preset} {scene.wind.speed:g} m/s, "
+               f"{c.duration:g} s at {c.fps:g} fps")
+
+
+@app.command("poses")
+def poses_cmd(
+    scene_file: Annotated[
+        Path | None, typer.Argument(metavar="[SCENE]", help="Scene file (default: embedded).")
+    ] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output .npz.")] = Path(
+        "poses.npz"),
+    duration: Annotated[float | None, typer.Option(help="Seconds (default: the scene's).")] = None,
+    fps: Annotated[float | None, typer.Option(help="Frames per second (default: the scene's).")
+                   ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (default: the scene's).")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Also write leaf-tip trajectories (PNG).")
+                    ] = None,
+    compare_helix: Annotated[
+        bool, typer.Option("--compare-helix", help="Add the with/without coupling panel.")
+    ] = False,
+) -> None:
+    """Compute every leaf's poses (eqs. 9-13 and the hierarchy) and write them as .npz."""
+    from leafwind.scene import load_scene
+    from leafwind.scene.cli_support import run_poses
+
+    scene = load_scene(scene_file)
+    changes = {k: v for k, v in (("duration", duration), ("fps", fps), ("seed", seed))
+               if v is not None}
+    run_poses(scene.with_(**changes) if changes else scene, output=output, plot=plot,
+              compare_helix=compare_helix)
+
+
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""

@@ -1,0 +1,21 @@
+"""Scenes: leaves + branches + wind + camera + output, from a TOML file.
+
+``load_scene(path)`` reads and validates a file (None: the embedded default, printed by
+``leafwind scene default``); :class:`Scene` builds the rig and computes poses;
+:func:`poses_arrays` is the ``poses.npz`` contract (``docs/poses.md``).
+"""
+
+from leafwind.scene.config import SceneConfig, default_scene_text, load_scene_config
+from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays, write_poses
+from leafwind.scene.scene import Scene, load_scene
+
+__all__ = [
+    "POSES_ARRAYS",
+    "Scene",
+    "SceneConfig",
+    "default_scene_text",
+    "load_scene",
+    "load_scene_config",
+    "poses_arrays",
+    "write_poses",
+]

@@ -1,0 +1,70 @@
+"""What ``leafwind poses`` does, as a function (the CLI only parses arguments)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays, write_poses
+
+__all__ = ["run_poses"]
+
+_PROGRESS_WORK = 2_000_000  # leaf-frames above which a progress bar is shown
+
+
+def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
+              compare_helix: bool = False) -> dict[str, np.ndarray]:
+    """Compute the scene's poses, write ``output`` (and ``plot``), return the arrays.
+
+    Every input is checked before anything is written; both files are written atomically.
+    """
+    from rich.console import Console
+
+    from leafwind.errors import ConfigError
+
+    if Path(output).suffix.lower() != ".npz":
+        raise ConfigError(f"--output must end in .npz, got {str(output)!r}")
+    if plot is not None:
+        from leafwind.plot import check_png_path
+
+        check_png_path(plot, "--plot")
+    times = scene.times()
+    console = Console(stderr=True, highlight=False)
+    if scene.n_leaves * times.size > _PROGRESS_WORK:
+        from rich.progress import Progress
+
+        blocks = np.array_split(times, max(1, times.size // 16))
+        parts = []
+        with Progress(console=console, transient=True) as bar:
+            task = bar.add_task("poses", total=times.size)
+            for block in blocks:
+                parts.append(scene.poses(block))
+                bar.advance(task, block.size)
+        arrays = {
+            "times": times,
+            "world": np.concatenate([p.world for p in parts], 1),
+            "local": np.concatenate([p.local for p in parts], 1),
+            "noise": np.concatenate([p.noise for p in parts], 2),
+            "angles": np.concatenate([p.angles for p in parts], 1),
+            "displacement": np.concatenate([p.displacement for p in parts], 1),
+        }
+        arrays.update(scene.parameters())
+    else:
+        arrays = poses_arrays(scene, times)
+    png = None
+    if plot is not None:
+        from leafwind.scene.trajectories import trajectories_figure
+
+        png = trajectories_figure(scene, arrays, compare_helix=compare_helix)
+    write_poses(output, arrays)
+    out = Console(highlight=False)
+    shapes = ", ".join(f"{k} {arrays[k].shape}" for k in POSES_ARRAYS[1:3])
+    out.print(f"wrote {output}: {scene.n_leaves} leaves × {times.size} frames ({shapes})")
+    if png is not None:
+        from leafwind.plot import save_png
+
+        save_png(plot, png)
+        out.print(f"wrote {plot}")
+    return arrays

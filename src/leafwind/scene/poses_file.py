@@ -1,0 +1,55 @@
+"""The ``poses.npz`` file: the contract the renderer, the exporters and outside tools read.
+
+Arrays (float64 unless said), L leaves, T times, B branches:
+
+==============  ===============  ==================================================
+name            shape            meaning
+==============  ===============  ==================================================
+times           (T,)             seconds
+world           (L, T, 4, 4)     lamina world transform = branch · attachment · local
+local           (L, T, 4, 4)     T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR)
+noise           (L, 3, T)        NX, NY, NR (|N| ≤ 1)
+angles          (L, T, 3)        θX, θY, θR (rad), eqs. (9), (10), (13)
+displacement    (L, T, 2)        SX, SY (m), eqs. (11), (12)
+==============  ===============  ==================================================
+
+and the parameters used: ``WX WY WR DX DY a`` (L,), ``beta_x period_x phase_x`` (and _y,
+_r) of the first bank channel, ``branch_index`` (L,) int, ``attachment`` (L, 4, 4),
+``branch_parent`` (B,), ``leaf_scale`` (L,), ``seed``, ``fps`` and ``scene`` (the
+validated scene as JSON text).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from leafwind.errors import ConfigError
+
+__all__ = ["POSES_ARRAYS", "poses_arrays", "write_poses"]
+
+POSES_ARRAYS = ("times", "world", "local", "noise", "angles", "displacement")
+
+
+def poses_arrays(scene: Any, times: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The arrays of ``poses.npz`` for ``scene`` at ``times`` (default: every frame)."""
+    p = scene.poses(times)
+    out = {name: getattr(p, name) for name in POSES_ARRAYS}
+    out.update(scene.parameters())
+    return out
+
+
+def write_poses(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``arrays`` as an ``.npz`` atomically (nothing is left on failure)."""
+    from leafwind._io import write_bytes_atomic
+    from leafwind.export.arrays import npz_bytes
+
+    p = Path(path)
+    if p.suffix.lower() != ".npz":
+        raise ConfigError(f"output must end in .npz, got {str(path)!r}")
+    if p.is_dir():
+        raise ConfigError(f"output is a directory, expected a file: {str(path)!r}")
+    return write_bytes_atomic(p, npz_bytes(arrays))
