@@ -1,0 +1,364 @@
+"""Leaves from photos or scans: outline, axis, petiole end and an aligned texture.
+
+Needs the ``image`` extra (scikit-image): ``pip install 'leafwind[image]'``.
+
+The photo is read as showing the leaf's **upper side**, lying flat on a plain background
+(or cut out with an alpha channel). :func:`outline_from_image` segments it, traces the
+largest contour, finds the leaf's long axis and its petiole end, and returns the outline
+in the leaf frame together with the photo resampled into the outline's texture frame
+(:mod:`leafwind.geometry.uv`: tip up, image-right = local −X), so that the lamina mesh's
+uvs put the photo exactly inside the outline.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind._validate import check_choice, check_int, check_real
+from leafwind.errors import GeometryError
+from leafwind.geometry.outline import normalize_outline
+from leafwind.geometry.texture import texture_alpha
+from leafwind.geometry.uv import TextureFrame
+
+__all__ = ["ImageOutline", "outline_from_image"]
+
+# Default lamina length when neither scale nor length is given: the default leaf's.
+_DEFAULT_LENGTH = 0.095
+_ENDS = ("top", "bottom", "left", "right")
+
+
+@dataclass(frozen=True, eq=False)
+class ImageOutline:
+    """What :func:`outline_from_image` found.
+
+    Attributes
+    ----------
+    outline : ndarray of shape (K, 2), float64
+        Lamina outline in the leaf frame, metres, counter-clockwise.
+    texture : ndarray of shape (H, W, 4), uint8
+        The photo resampled into ``frame`` (sRGB, alpha = coverage of ``outline``).
+    frame : TextureFrame
+        The lamina-plane rectangle ``texture`` covers.
+    scale : float
+        Metres per source pixel.
+    origin : ndarray of shape (2,)
+        The attachment in source pixel coordinates ``(x = col, y = row)``.
+    axis : ndarray of shape (2,)
+        Unit vector (source pixels) from the attachment towards the tip.
+    petiole_length : float or None
+        Length of a stalk found in the photo and cut off the lamina (metres), if any.
+    """
+
+    outline: NDArray[np.float64]
+    texture: NDArray[np.uint8]
+    frame: TextureFrame
+    scale: float
+    origin: NDArray[np.float64]
+    axis: NDArray[np.float64]
+    petiole_length: float | None
+
+    def to_pixels(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Leaf-frame points ``(u, v)`` (metres) to source pixel coordinates ``(x, y)``."""
+        p = np.asarray(points, dtype=np.float64)
+        right = np.array([-self.axis[1], self.axis[0]])
+        return (self.origin + (p[..., 1:2] * self.axis - p[..., 0:1] * right) / self.scale)
+
+    def to_leaf(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Source pixel coordinates ``(x, y)`` to leaf-frame points ``(u, v)`` (metres)."""
+        q = np.asarray(xy, dtype=np.float64) - self.origin
+        right = np.array([-self.axis[1], self.axis[0]])
+        return np.stack([-(q @ right), q @ self.axis], axis=-1) * self.scale
+
+
+def _load(image: str | os.PathLike[str] | ArrayLike) -> NDArray[np.float64]:
+    """RGBA float in [0, 1], shape (H, W, 4)."""
+    if isinstance(image, str | os.PathLike):
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(Path(image)) as im:
+                im.load()
+                arr = np.asarray(im.convert("RGBA"))
+        except FileNotFoundError:
+            raise GeometryError(f"image file not found: {str(image)!r}") from None
+        except (UnidentifiedImageError, OSError) as exc:
+            raise GeometryError(f"cannot read image {str(image)!r}: {exc}") from None
+        return arr.astype(np.float64) / 255.0
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4) or min(arr.shape[:2]) < 8:
+        raise GeometryError(
+            f"image must have shape (H, W, 3) or (H, W, 4) with H, W ≥ 8, got {arr.shape}"
+        )
+    if arr.dtype == np.uint8:
+        arr = arr.astype(np.float64) / 255.0
+    else:
+        arr = arr.astype(np.float64)
+        if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
+            raise GeometryError("a float image must have finite values in [0, 1]")
+    if arr.shape[2] == 3:
+        arr = np.concatenate([arr, np.ones((*arr.shape[:2], 1))], axis=2)
+    return arr
+
+
+def _segment(rgba: NDArray, threshold: float | None) -> NDArray[np.bool_]:
+    from scipy import ndimage
+
+    alpha = rgba[..., 3]
+    if alpha.min() < 0.98:
+        mask = alpha >= 0.5
+    else:
+        rgb = rgba[..., :3]
+        border = np.concatenate([rgb[:2].reshape(-1, 3), rgb[-2:].reshape(-1, 3),
+                                 rgb[:, :2].reshape(-1, 3), rgb[:, -2:].reshape(-1, 3)])
+        dist = np.linalg.norm(rgb - np.median(border, axis=0), axis=2)
+        if threshold is None:
+            from skimage.filters import threshold_otsu
+
+            if np.ptp(dist) < 1e-6:
+                raise GeometryError("the image is one flat colour: no leaf to find")
+            threshold = float(threshold_otsu(dist))
+        mask = dist > threshold
+    mask = ndimage.binary_fill_holes(mask)
+    labels, n = ndimage.label(mask)
+    if n == 0:
+        raise GeometryError("no leaf found in the image (the mask is empty)")
+    sizes = np.bincount(labels.ravel())[1:]
+    mask = labels == (1 + int(np.argmax(sizes)))
+    if mask.sum() < 64:
+        raise GeometryError(f"the leaf found is too small ({int(mask.sum())} pixels)")
+    return mask
+
+
+def _contour(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Largest contour at level 0.5, in pixel coordinates (x, y) with centres at +0.5."""
+    from skimage import measure
+
+    padded = np.pad(mask.astype(np.float64), 1)
+    contours = measure.find_contours(padded, 0.5)
+    best = max(contours, key=lambda c: abs(_area(c)))
+    xy = best[:, ::-1] - 1.0 + 0.5
+    if np.allclose(xy[0], xy[-1]):
+        xy = xy[:-1]
+    return xy
+
+
+def _area(c: NDArray) -> float:
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _width_profile(mask: NDArray, centre: NDArray, e1: NDArray, e2: NDArray, bins: int):
+    ys, xs = np.nonzero(mask)
+    pts = np.column_stack([xs + 0.5, ys + 0.5]) - centre
+    s = pts @ e1
+    edges = np.linspace(s.min(), s.max() + 1e-9, bins + 1)
+    idx = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, bins - 1)
+    counts = np.bincount(idx, minlength=bins).astype(np.float64)
+    width = counts / np.diff(edges)  # pixels across, per unit length along the axis
+    return edges, width, s
+
+
+def outline_from_image(
+    image: str | os.PathLike[str] | ArrayLike,
+    *,
+    petiole_end: str | tuple[float, float] | None = None,
+    scale: float | None = None,
+    length: float | None = None,
+    tolerance: float = 0.75,
+    max_points: int = 120,
+    threshold: float | None = None,
+    resolution: int | None = None,
+) -> ImageOutline:
+    """Extract a lamina outline and its aligned texture from a photo or scan.
+
+    Parameters
+    ----------
+    image : path-like or ndarray of shape (H, W, 3 | 4)
+        The leaf's upper side on a plain background, or cut out with alpha. uint8, or
+        float in [0, 1].
+    petiole_end : {"top", "bottom", "left", "right"} or (x, y), optional
+        Which end of the leaf's long axis the petiole is at (an image side, or a pixel
+        near it). Default: found automatically (see Notes).
+    scale : float, optional
+        Metres per pixel (e.g. ``0.0254 / dpi`` for a scan).
+    length : float, optional
+        Lamina length in metres, if ``scale`` is not given. Default: 9.5 cm.
+    tolerance : float
+        Douglas–Peucker tolerance in pixels for the key points, > 0.
+    max_points : int
+        At most this many key points, ≥ 8.
+    threshold : float, optional
+        Colour distance (RGB in [0, 1]) from the border colour above which a pixel is leaf;
+        default Otsu's threshold. Ignored when the image has transparency.
+    resolution : int, optional
+        Longer side of the returned texture; default the leaf's size in the photo (≤ 2048).
+
+    Returns
+    -------
+    ImageOutline
+
+    Notes
+    -----
+    The segmentation is the alpha channel when the image has transparency, otherwise the
+    colour distance from the median border colour thresholded (Otsu), holes filled, largest
+    connected region. The long axis is the principal axis of the region. A stalk is a run at
+    one end of the axis narrower than 12 % of the greatest width, longer than 6 % of
+    the length and of about even width (a pointed tip tapers instead): it is taken as the
+    petiole, cut off where the outline grows to 1.5 times the stalk's width (its length is
+    reported), and that end is the base. Without a stalk the base is the broader
+    end (judged over the last 15 % of the length): the acuminate tip of *Cornus* and most
+    broad-elliptic to ovate leaves is the narrower one. Pass ``petiole_end`` for obovate
+    leaves.
+
+    References
+    ----------
+    N. Otsu, "A threshold selection method from gray-level histograms", IEEE Trans. SMC 9(1),
+    1979; W. E. Lorensen and H. E. Cline, "Marching cubes", SIGGRAPH 1987 (as
+    ``skimage.measure.find_contours``); Douglas & Peucker 1973 (simplification).
+    """
+    try:
+        import skimage  # noqa: F401
+    except ImportError:
+        raise GeometryError(
+            "outline_from_image needs scikit-image: pip install 'leafwind[image]'"
+        ) from None
+    from scipy import ndimage
+
+    tolerance = check_real("tolerance", tolerance, lo=0.0, lo_open=True, error=GeometryError)
+    max_points = check_int("max_points", max_points, lo=8, hi=100_000, error=GeometryError)
+    if scale is not None:
+        scale = check_real("scale", scale, lo=0.0, lo_open=True, error=GeometryError)
+    if length is not None:
+        length = check_real("length", length, lo=0.0, lo_open=True, error=GeometryError)
+    if threshold is not None:
+        threshold = check_real("threshold", threshold, lo=0.0, hi=2.0, error=GeometryError)
+    if resolution is not None:
+        resolution = check_int("resolution", resolution, lo=16, hi=8192, error=GeometryError)
+    if isinstance(petiole_end, str):
+        check_choice("petiole_end", petiole_end, _ENDS, error=GeometryError)
+    elif petiole_end is not None:
+        try:
+            hint = np.asarray(petiole_end, dtype=np.float64)
+        except (TypeError, ValueError):
+            hint = np.zeros(0)
+        if hint.shape != (2,) or not np.all(np.isfinite(hint)):
+            raise GeometryError(
+                f"petiole_end must be one of {list(_ENDS)} or an (x, y) pixel, got {petiole_end!r}"
+            )
+
+    rgba = _load(image)
+    mask = _segment(rgba, threshold)
+
+    ys, xs = np.nonzero(mask)
+    pts = np.column_stack([xs + 0.5, ys + 0.5])
+    centre = pts.mean(axis=0)
+    evals, evecs = np.linalg.eigh(np.cov((pts - centre).T))
+    e1 = evecs[:, int(np.argmax(evals))]
+    e2 = np.array([-e1[1], e1[0]])
+    bins = 200
+    edges, width, _ = _width_profile(mask, centre, e1, e2, bins)
+    wmax = width.max()
+
+    def thin_run(profile: NDArray) -> int:
+        big = np.flatnonzero(profile >= 0.12 * wmax)
+        return int(big[0]) if big.size else len(profile)
+
+    def stalk_like(profile: NDArray, run: int) -> bool:
+        # A stalk is long and about as wide all along; a pointed tip in the same narrow
+        # band tapers (its widths rise roughly linearly from 0).
+        if run <= 0.06 * bins:
+            return False
+        inner = profile[1:run]
+        return bool(inner.size and np.percentile(inner, 25) > 0.55 * np.percentile(inner, 90))
+
+    run_lo, run_hi = thin_run(width), thin_run(width[::-1])
+    stalk_end = None
+    for end, prof, run, other in (("lo", width, run_lo, run_hi),
+                                  ("hi", width[::-1], run_hi, run_lo)):
+        if run > 2 * other and stalk_like(prof, run):
+            stalk_end = end
+
+    # Which end is the base?
+    if petiole_end is not None:
+        if isinstance(petiole_end, str):
+            direction = {"top": (0, -1), "bottom": (0, 1), "left": (-1, 0), "right": (1, 0)}
+            toward = np.array(direction[petiole_end], dtype=np.float64)
+        else:
+            toward = np.asarray(petiole_end, dtype=np.float64) - centre
+        base_end = "hi" if toward @ e1 > 0 else "lo"
+    elif stalk_end is not None:
+        base_end = stalk_end
+    else:
+        k = max(1, int(0.15 * bins))
+        base_end = "lo" if width[:k].mean() >= width[-k:].mean() else "hi"
+
+    petiole_px = None
+    if stalk_end is not None and stalk_end == base_end:
+        prof = width if base_end == "lo" else width[::-1]
+        run = run_lo if base_end == "lo" else run_hi
+        stalk_w = float(np.median(prof[:run]))
+        grow = np.flatnonzero(prof[:] > 1.5 * stalk_w)
+        grow = grow[grow > 2]
+        cut_bin = int(grow[0]) if grow.size else run
+        if base_end == "lo":
+            s_cut = edges[cut_bin]
+            petiole_px = s_cut - edges[0]
+            keep = (pts - centre) @ e1 >= s_cut
+        else:
+            s_cut = edges[bins - cut_bin]
+            petiole_px = edges[-1] - s_cut
+            keep = (pts - centre) @ e1 <= s_cut
+        mask = np.zeros_like(mask)
+        mask[ys[keep], xs[keep]] = True
+        labels, n = ndimage.label(mask)
+        if n > 1:
+            sizes = np.bincount(labels.ravel())[1:]
+            mask = labels == (1 + int(np.argmax(sizes)))
+
+    contour = _contour(mask)
+    s = (contour - centre) @ e1
+    q = (contour - centre) @ e2
+    sign = 1.0 if base_end == "lo" else -1.0  # axis from base to tip is sign * e1
+    along = sign * s
+    near = np.flatnonzero(along <= along.min() + 1.0)
+    attach = contour[near[np.argmin(np.abs(q[near]))]]
+    axis = sign * e1
+    extent_px = float(along.max() - along.min())
+    if scale is None:
+        scale = (length if length is not None else _DEFAULT_LENGTH) / extent_px
+
+    right = np.array([-axis[1], axis[0]])
+    rel = contour - attach
+    uv = np.column_stack([-(rel @ right), rel @ axis]) * scale
+    try:
+        outline = normalize_outline(uv, tolerance=tolerance * scale, max_points=max_points,
+                                    name="outline traced from the image")
+    except GeometryError as exc:
+        raise GeometryError(f"the traced outline is not usable: {exc}") from None
+
+    result = ImageOutline(outline, np.zeros((1, 1, 4), np.uint8), TextureFrame.around(outline),
+                          float(scale), attach.astype(np.float64), axis.astype(np.float64),
+                          None if petiole_px is None else float(petiole_px * scale))
+    frame = TextureFrame.around(outline, margin=0.01)
+    if resolution is None:
+        resolution = int(min(2048, max(16, round(max(frame.width, frame.height) / scale))))
+    h, w = frame.shape_for(resolution)
+
+    # Leaf colour spread outwards past the mask, so filtering at the margin shows no fringe.
+    _, (ri, ci) = ndimage.distance_transform_edt(~mask, return_indices=True)
+    rgb = rgba[..., :3][ri, ci]
+    cc, rr = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    src = result.to_pixels(frame.from_pixels(np.stack([cc, rr], axis=-1), w, h))
+    coords = [src[..., 1] - 0.5, src[..., 0] - 0.5]
+    tex = np.empty((h, w, 4), dtype=np.uint8)
+    for ch in range(3):
+        val = ndimage.map_coordinates(rgb[..., ch], coords, order=1, mode="nearest")
+        tex[..., ch] = np.clip(np.rint(val * 255.0), 0, 255).astype(np.uint8)
+    tex[..., 3] = np.clip(np.rint(texture_alpha(outline, (h, w), frame) * 255), 0, 255)
+    return ImageOutline(outline, tex, frame, result.scale, result.origin, result.axis,
+                        result.petiole_length)
