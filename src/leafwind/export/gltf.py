@@ -1,0 +1,486 @@
+"""glTF 2.0 export of a scene with its motion baked into node transforms.
+
+glTF animates node transforms only, so leafwind's motion is sampled at ``fps`` keys per
+second and stored as LINEAR translation / rotation (and, for the petiole, scale) channels
+of one animation clip, on a node hierarchy that is leafwind's own (``docs/conventions.md``,
+"The hierarchy"):
+
+``branch_<b>`` (one per branch, child of its parent branch; scene roots are the root
+branches)
+    TRS = the branch's transform in its parent's frame, ``rest_b · R_Y(φY) · R_X(φX)``,
+    animated: the branch sway. World = ``Poses.branch``.
+``branch_<b>_mesh`` (child of ``branch_<b>``)
+    The shared unit branch mesh, scaled (radius, radius, length); static.
+``leaf_<i>`` (child of its twig ``branch_<b>``)
+    TRS = the attachment (the leaf's frame on its twig, downwind lean included); static.
+    World = ``Poses.base``. Move it in Blender and the leaf keeps its motion.
+``leaf_<i>_lamina`` (child of ``leaf_<i>``)
+    TRS = the leaf's local motion ``T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR)`` of
+    equations (9)-(13) (``Poses.local``), animated, times the static size ``scale = s_i``.
+    World = ``Poses.world · diag(s, s, s, 1)``, as the renderer draws it.
+``leaf_<i>_petiole`` (child of ``leaf_<i>``)
+    The straight petiole (``leafwind.motion.mat_petiole_straight``): its base fixed on the
+    twig, its end on the moving lamina. Rotation and scale (its stretch along +Z, a few per
+    cent at most) are animated; translation is zero. The bent petiole needs a mesh per
+    frame, which glTF cannot animate, so it is exported straight.
+
+Every leaf shares one lamina mesh (``sides="upper"``, textured with the embedded PNG of
+:func:`leafwind.geometry.texture.leaf_texture`, double-sided material) and one petiole
+mesh; every branch shares one unit mesh.
+
+Keys sit at ``t_k = k / fps`` for ``k = 0 … N``, ``N = round(duration · fps)``, stored as
+float32 (strictly increasing after rounding, else :class:`ExportError`), starting at 0.
+Rotations are unit quaternions (x, y, z, w) with signs continuous between keys. When the
+duration is a whole multiple of the period of every noise channel in the scene, the motion
+loops and the last key is set equal to the first (``loop=None`` decides this by itself).
+
+Key reduction (``tolerance``, metres): a key is dropped when linear interpolation of the
+kept keys reproduces it, per channel: translations within ``tolerance`` metres, rotations
+within ``tolerance / max(1 m, reach)`` radians and scales within ``tolerance / max(1 m,
+reach)``, where ``reach`` is the distance from the node's origin to the farthest point it
+carries; so a dropped key moves no vertex of a node's subtree by more than ``tolerance``
+through that channel, and a leaf below D animated ancestors by at most about ``2·D ·
+tolerance`` (D ≤ 4 in a canopy).
+
+The bytes are built in memory (:func:`gltf_bytes`); :func:`save_gltf` is the writer.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pygltflib as gl
+from numpy.typing import NDArray
+
+from leafwind import __version__
+from leafwind._io import write_bytes_atomic
+from leafwind._validate import check_int, check_real
+from leafwind.errors import ExportError
+from leafwind.export.gltf_pack import GltfPacker
+from leafwind.export.keyframes import quat_continuous, reduce_keys
+
+__all__ = ["GLTF_SUFFIXES", "BakedClip", "bake", "check_gltf_path", "gltf_bytes", "key_times",
+           "loop_periods", "save_gltf", "scene_packer"]
+
+GLTF_SUFFIXES = (".glb", ".gltf")
+_BRANCH_TAPER = 0.6   # top radius / base radius of the branch mesh
+_BRANCH_SLICES = 8
+
+
+# --------------------------------------------------------------------------- times
+def key_times(duration: float, fps: float) -> tuple[NDArray[np.float64], NDArray[np.float32]]:
+    """Key times ``k / fps``, ``k = 0 … round(duration · fps)`` (at least 2 keys).
+
+    Returns
+    -------
+    times : ndarray of shape (N + 1,), float64
+        Where the motion is sampled.
+    stored : ndarray of shape (N + 1,), float32
+        The same, as stored in the file: starts at 0, strictly increasing.
+    """
+    d = check_real("duration", duration, lo=0.0, hi=86400.0, lo_open=True, error=ExportError)
+    f = check_real("fps", fps, lo=0.0, hi=1000.0, lo_open=True, error=ExportError)
+    n = max(1, round(d * f))
+    if n > 10_000_000:
+        raise ExportError(f"duration · fps must be ≤ 1e7 keys, got {n}")
+    t = np.arange(n + 1) / f
+    t32 = t.astype(np.float32)
+    if np.any(np.diff(t32) <= 0):
+        raise ExportError(
+            f"fps = {f:g} over duration = {d:g} s gives key times float32 cannot tell apart"
+        )
+    return t, t32
+
+
+def loop_periods(rig: Any) -> list[float]:
+    """The periods (s) of every noise channel that drives ``rig`` (leaves and branches)."""
+    drives = list(rig.leaves.drives) + list(rig.branches.drives or ())
+    periods: set[float] = set()
+    for d in drives:
+        for ch in (*d.bank, d.gust, d.common):
+            if ch is not None:
+                periods.add(float(ch.period))
+    return sorted(periods)
+
+
+def _loops(duration: float, periods: list[float]) -> bool:
+    for p in periods:
+        r = duration / p
+        if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
+            return False
+    return True
+
+
+# --------------------------------------------------------------------------- baking
+@dataclass(frozen=True)
+class BakedClip:
+    """Node transforms sampled at the key times (float64, before storage).
+
+    Attributes
+    ----------
+    times : ndarray (T,)
+    branch_t, branch_r : ndarray (B, T, 3), (B, T, 4)
+        Each branch's translation and rotation in its parent's frame.
+    leaf_t, leaf_r : ndarray (L, 3), (L, 4)
+        Each leaf frame's static translation and rotation on its twig (the attachment).
+    lamina_t, lamina_r : ndarray (L, T, 3), (L, T, 4)
+        The leaves' local motion.
+    leaf_scale : ndarray (L,)
+    petiole_r, petiole_s : ndarray (L, T, 4), (L, T, 3)
+    loop : bool
+    """
+
+    times: NDArray[np.float64]
+    branch_t: NDArray[np.float64]
+    branch_r: NDArray[np.float64]
+    leaf_t: NDArray[np.float64]
+    leaf_r: NDArray[np.float64]
+    lamina_t: NDArray[np.float64]
+    lamina_r: NDArray[np.float64]
+    leaf_scale: NDArray[np.float64]
+    petiole_r: NDArray[np.float64]
+    petiole_s: NDArray[np.float64]
+    loop: bool
+
+
+def _quats(m: NDArray) -> NDArray[np.float64]:
+    from leafwind.motion import quat_from_mat
+
+    return quat_continuous(quat_from_mat(m))
+
+
+def bake(scene: Any, times: NDArray[np.float64], *, loop: bool | None = None) -> BakedClip:
+    """Sample every node transform of ``scene`` at ``times`` (see the module docstring).
+
+    Parameters
+    ----------
+    scene : leafwind.scene.Scene
+    times : ndarray of shape (T,)
+        Strictly increasing, from 0.
+    loop : bool, optional
+        Make the last key equal the first. None: when the motion loops over
+        ``times[-1]``; True when it does not raises :class:`ExportError`.
+    """
+    from leafwind.motion import mat_inverse_rigid, mat_petiole_straight
+
+    rig = scene.rig
+    duration = float(times[-1])
+    periods = loop_periods(rig)
+    loops = _loops(duration, periods)
+    if loop is None:
+        loop = loops
+    elif loop and not loops:
+        shown = ", ".join(f"{p:g}" for p in periods)
+        raise ExportError(f"loop needs a duration that is a whole multiple of every noise "
+                          f"period ({shown} s), got {duration:g}")
+
+    branch = rig.branches.poses(times)                              # (B, T, 4, 4) world
+    parent = rig.branches.parent
+    pw = branch[np.maximum(parent, 0)]
+    pw = np.where((parent >= 0)[:, None, None, None], pw, np.eye(4))
+    blocal = mat_inverse_rigid(pw) @ branch
+    local = rig.leaves.evaluate(times).local                        # (L, T, 4, 4)
+    scale = np.asarray(scene.leaf_scale, dtype=np.float64)
+    pl = float(scene.leaf_spec.petiole_length)
+    # The petiole of a leaf of size s: in the unscaled frame the lamina's offset is
+    # SX / s, SY / s; scaling back multiplies the petiole's columns by s.
+    unscaled = local.copy()
+    unscaled[..., :3, 3] /= scale[:, None, None]
+    pet = mat_petiole_straight(unscaled, pl)
+    pet_len = np.linalg.norm(pet[..., :3, 2], axis=-1)               # stretch along z
+    pet_s = np.stack([np.ones_like(pet_len), np.ones_like(pet_len), pet_len], -1)
+    pet_s *= scale[:, None, None]
+    pet_rot = pet.copy()
+    pet_rot[..., :3, 2] /= pet_len[..., None]
+
+    att = rig.attachment
+    clip = BakedClip(
+        times=np.asarray(times, dtype=np.float64),
+        branch_t=blocal[..., :3, 3].copy(), branch_r=_quats(blocal),
+        leaf_t=att[:, :3, 3].copy(), leaf_r=_quats(att[:, None])[:, 0],
+        lamina_t=local[..., :3, 3].copy(), lamina_r=_quats(local),
+        leaf_scale=scale, petiole_r=_quats(pet_rot), petiole_s=pet_s, loop=bool(loop),
+    )
+    if loop:
+        for arr in (clip.branch_t, clip.lamina_t, clip.petiole_s):
+            arr[:, -1] = arr[:, 0]
+        for q in (clip.branch_r, clip.lamina_r, clip.petiole_r):
+            sign = np.where(np.sum(q[:, 0] * q[:, -2], -1) < 0, -1.0, 1.0)
+            q[:, -1] = q[:, 0] * sign[:, None]
+    return clip
+
+
+def _reach(scene: Any, clip: BakedClip) -> tuple[NDArray, NDArray]:
+    """Farthest carried point from each branch origin (B,) and each leaf origin (L,), m."""
+    rig = scene.rig
+    spec = scene.leaf_spec
+    rest = rig.branches.poses(clip.times[:1])[:, 0]                   # (B, 4, 4)
+    origin = rest[:, :3, 3]
+    leaf_extent = clip.leaf_scale * (spec.petiole_length + float(spec.outline[:, 1].max()))
+    leaf_pos = (rest[rig.branch_index] @ rig.attachment)[:, :3, 3]
+    tips = origin + rig.branches.length[:, None] * rest[:, :3, 2]
+    reach = np.zeros(len(rig.branches))
+    parent = rig.branches.parent
+    for pts, extra, anc in ((leaf_pos, leaf_extent, rig.branch_index.copy()),
+                            (tips, np.zeros(len(tips)), np.arange(len(tips)))):
+        while anc.size:
+            d = np.linalg.norm(pts - origin[anc], axis=-1) + extra
+            np.maximum.at(reach, anc, d)
+            anc = parent[anc]
+            keep = anc >= 0
+            pts, extra, anc = pts[keep], extra[keep], anc[keep]
+    return reach, leaf_extent
+
+
+# --------------------------------------------------------------------------- document
+def _png(rgba: NDArray[np.uint8]) -> bytes:
+    """PNG bytes, resampled to power-of-two sides (mipmaps everywhere, WebGL 1 included).
+
+    The uvs span the image's [0, 1] square, so stretching it changes nothing on the leaf.
+    """
+    from PIL import Image
+
+    im = Image.fromarray(np.ascontiguousarray(rgba), "RGBA")
+    pot = tuple(2 ** max(0, round(math.log2(n))) for n in im.size)
+    if pot != im.size:
+        im = im.resize(pot, Image.Resampling.LANCZOS)
+    buf = io.BytesIO()
+    im.save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _leaf_texture_png(scene: Any, resolution: int) -> bytes:
+    c = scene.config.leaf
+    if c.texture:
+        from PIL import Image, UnidentifiedImageError
+
+        path = Path(scene.base_dir) / c.texture
+        try:
+            with Image.open(path) as im:
+                return _png(np.asarray(im.convert("RGBA")))
+        except (OSError, UnidentifiedImageError) as exc:
+            raise ExportError(f"leaf.texture: cannot read {str(path)!r}: {exc}") from None
+    from leafwind.geometry.texture import leaf_texture
+
+    return _png(leaf_texture(scene.leaf_spec.outline, side="upper", resolution=resolution,
+                             rng=scene.config.seed))
+
+
+def _materials(p: GltfPacker, texture_png: bytes) -> tuple[int, int, int]:
+    doc = p.doc
+    image = p.add_png(texture_png, "leaf")
+    doc.samplers.append(gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR,
+                                   wrapS=gl.CLAMP_TO_EDGE, wrapT=gl.CLAMP_TO_EDGE))
+    doc.textures.append(gl.Texture(sampler=0, source=image))
+
+    def mat(name: str, color: list[float], rough: float, double: bool,
+            tex: int | None = None) -> int:
+        pbr = gl.PbrMetallicRoughness(baseColorFactor=color, metallicFactor=0.0,
+                                      roughnessFactor=rough)
+        if tex is not None:
+            pbr.baseColorTexture = gl.TextureInfo(index=tex)
+        doc.materials.append(gl.Material(name=name, pbrMetallicRoughness=pbr,
+                                         doubleSided=double, alphaMode=gl.OPAQUE))
+        return len(doc.materials) - 1
+
+    return (mat("leaf", [1.0, 1.0, 1.0, 1.0], 0.7, True, 0),
+            mat("petiole", [0.30, 0.38, 0.16, 1.0], 0.8, False),
+            mat("bark", [0.23, 0.17, 0.11, 1.0], 0.95, False))
+
+
+def _meshes(p: GltfPacker, scene: Any, mats: tuple[int, int, int]) -> tuple[int, int, int]:
+    from leafwind.geometry import leaf_meshes, petiole_mesh
+
+    parts = leaf_meshes(scene.leaf_spec, sides="upper")
+    out = []
+    for name, mesh, m in (("leaf_lamina", parts["lamina"], mats[0]),
+                          ("leaf_petiole", parts["petiole"], mats[1]),
+                          ("branch", petiole_mesh(1.0, _BRANCH_TAPER, 1.0, _BRANCH_SLICES),
+                           mats[2])):
+        uvs = mesh.uvs if m == mats[0] else None  # only the lamina is textured
+        prim = p.add_mesh_primitive(mesh.positions, mesh.normals, uvs, mesh.indices,
+                                    material=m)
+        p.doc.meshes.append(gl.Mesh(name=name, primitives=[prim]))
+        out.append(len(p.doc.meshes) - 1)
+    return out[0], out[1], out[2]
+
+
+def _f32(a: NDArray) -> NDArray[np.float32]:
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _unit32(q: NDArray) -> NDArray[np.float32]:
+    q32 = _f32(q / np.linalg.norm(q, axis=-1, keepdims=True))
+    return q32
+
+
+def _static(values: NDArray) -> NDArray[np.bool_]:
+    """Channels (C, T, k) whose stored float32 keys are all equal: no animation needed."""
+    v = _f32(values)
+    return np.all(v == v[:, :1], axis=(1, 2))
+
+
+def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None = None,
+                 tolerance: float | None = None, loop: bool | None = None,
+                 texture_resolution: int = 512) -> GltfPacker:
+    """The glTF document of ``scene`` with its motion baked (bytes not yet laid out).
+
+    Parameters
+    ----------
+    scene : leafwind.scene.Scene
+    duration, fps : float, optional
+        Clip length (s) and keys per second; default the scene's.
+    tolerance : float, optional
+        Key reduction tolerance, metres (see the module docstring); None keeps every key.
+    loop : bool, optional
+        Force (True) or forbid (False) last key = first key; None: when the motion loops.
+    texture_resolution : int
+        Pixels along the leaf texture's longer side (16-8192).
+
+    Returns
+    -------
+    GltfPacker
+        Call ``.glb()`` or ``.gltf_files(stem)`` for the bytes.
+    """
+    from leafwind.scene import Scene
+
+    if not isinstance(scene, Scene):
+        raise ExportError(f"scene must be a leafwind.scene.Scene, got {type(scene).__name__}")
+    duration = scene.config.duration if duration is None else duration
+    fps = scene.config.fps if fps is None else fps
+    if tolerance is not None:
+        tolerance = check_real("tolerance", tolerance, lo=0.0, hi=1.0, error=ExportError)
+    res = check_int("texture_resolution", texture_resolution, lo=16, hi=8192, error=ExportError)
+    if loop is not None and not isinstance(loop, bool):
+        raise ExportError(f"loop must be True, False or None, got {loop!r}")
+    times, t32 = key_times(duration, fps)
+    clip = bake(scene, times, loop=loop)
+    rig = scene.rig
+    n_b, n_l = len(rig.branches), len(rig.leaves)
+
+    p = GltfPacker(generator=f"leafwind {__version__}")
+    doc = p.doc
+    mats = _materials(p, _leaf_texture_png(scene, res))
+    m_lamina, m_petiole, m_branch = _meshes(p, scene, mats)
+
+    # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
+    nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
+    children: list[list[int]] = [[nbm + b] for b in range(n_b)]
+    for b, par in enumerate(rig.branches.parent):
+        if par >= 0:
+            children[par].append(nb + b)
+    for i, b in enumerate(rig.branch_index):
+        children[b].append(nlf + i)
+    radius = 0.5 * rig.branches.thickness
+    nodes = [gl.Node(name=f"branch_{b}", children=children[b]) for b in range(n_b)]
+    nodes += [gl.Node(name=f"branch_{b}_mesh", mesh=m_branch,
+                      scale=[float(radius[b]), float(radius[b]), float(rig.branches.length[b])])
+              for b in range(n_b)]
+    nodes += [gl.Node(name=f"leaf_{i}", children=[nla + i, npe + i],
+                      translation=[float(v) for v in clip.leaf_t[i]],
+                      rotation=[float(v) for v in clip.leaf_r[i]]) for i in range(n_l)]
+    nodes += [gl.Node(name=f"leaf_{i}_lamina", mesh=m_lamina,
+                      scale=[float(clip.leaf_scale[i])] * 3) for i in range(n_l)]
+    nodes += [gl.Node(name=f"leaf_{i}_petiole", mesh=m_petiole) for i in range(n_l)]
+    doc.nodes = nodes
+    doc.scenes = [gl.Scene(name="leafwind",
+                           nodes=[nb + int(b) for b in np.flatnonzero(rig.branches.parent < 0)])]
+    doc.scene = 0
+
+    reach_b, reach_l = _reach(scene, clip)
+    rot_tol_b = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
+    rot_tol_l = None if tolerance is None else tolerance / np.maximum(1.0, reach_l)
+    anim = gl.Animation(name="wind")
+    tracks = (
+        (nb, "translation", clip.branch_t, tolerance, False),
+        (nb, "rotation", clip.branch_r, rot_tol_b, True),
+        (nla, "translation", clip.lamina_t, tolerance, False),
+        (nla, "rotation", clip.lamina_r, rot_tol_l, True),
+        (npe, "rotation", clip.petiole_r, rot_tol_l, True),
+        (npe, "scale", clip.petiole_s, rot_tol_l, False),
+    )
+    for first, path, values, tol, is_rot in tracks:
+        static = _static(values)
+        for c in np.flatnonzero(static):
+            v = values[c, 0] / np.linalg.norm(values[c, 0]) if is_rot else values[c, 0]
+            setattr(nodes[first + c], path, [float(x) for x in v])
+        moving = np.flatnonzero(~static)
+        if moving.size == 0:
+            continue
+        keep = None
+        if tol is not None:
+            tol_arr = np.broadcast_to(np.asarray(tol, dtype=np.float64), (len(values),))
+            keep = reduce_keys(times, values[moving], tol_arr[moving], rotation=is_rot)
+        for j, c in enumerate(moving):
+            v = values[c]
+            if keep is None:
+                inp = p.add_accessor(t32, minmax=True, dedupe=True)
+            else:
+                k = keep[j]
+                v = v[k]
+                if is_rot:  # kept neighbours must stay continuous in sign
+                    v = quat_continuous(v)
+                inp = p.add_accessor(t32[k], minmax=True, dedupe=True)
+            out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
+            anim.samplers.append(gl.AnimationSampler(input=inp, output=out,
+                                                     interpolation="LINEAR"))
+            anim.channels.append(gl.AnimationChannel(
+                sampler=len(anim.samplers) - 1,
+                target=gl.AnimationChannelTarget(node=first + int(c), path=path)))
+    if anim.channels:
+        doc.animations = [anim]
+    doc.extras = {"leafwind": {"duration": float(times[-1]), "fps": float(fps),
+                               "seed": int(scene.config.seed), "keys": int(times.size),
+                               "loop": clip.loop, "tolerance": tolerance}}
+    return p
+
+
+# --------------------------------------------------------------------------- bytes, files
+def check_gltf_path(path: str | os.PathLike[str], name: str = "output") -> Path:
+    """``path`` if it ends in .glb or .gltf and is not a folder, else an ExportError."""
+    p = Path(path)
+    if p.suffix.lower() not in GLTF_SUFFIXES:
+        raise ExportError(f"{name} must end in .glb or .gltf, got {str(path)!r}")
+    if p.is_dir():
+        raise ExportError(f"{name} is a directory, expected a file: {str(path)!r}")
+    if not p.stem:
+        raise ExportError(f"{name} needs a file name before the suffix, got {str(path)!r}")
+    return p
+
+
+def gltf_bytes(scene: Any, *, fmt: str = "glb", stem: str = "scene",
+               **options: Any) -> dict[str, bytes]:
+    """The files of the export as ``{file name: bytes}``, nothing written.
+
+    ``fmt="glb"``: ``{stem}.glb`` alone. ``fmt="gltf"``: ``{stem}.gltf`` (JSON),
+    ``{stem}.bin`` and ``{stem}_leaf.png``. ``options`` go to :func:`scene_packer`.
+    """
+    if fmt not in ("glb", "gltf"):
+        raise ExportError(f"fmt must be 'glb' or 'gltf', got {fmt!r}")
+    packer = scene_packer(scene, **options)
+    if fmt == "glb":
+        return {f"{stem}.glb": packer.glb()}
+    return packer.gltf_files(stem)
+
+
+def save_gltf(path: str | os.PathLike[str], scene: Any, **options: Any) -> list[Path]:
+    """Export ``scene`` to ``path`` (.glb: one file; .gltf: with .bin and .png beside it).
+
+    Every file is written atomically; for .gltf the side files first and the .gltf last,
+    so a .gltf never names a file that is not there. Returns the paths written.
+    """
+    target = check_gltf_path(path)
+    fmt = target.suffix.lower().lstrip(".")
+    files = gltf_bytes(scene, fmt=fmt, stem=target.stem, **options)
+    written = []
+    main_name = f"{target.stem}.{fmt}"
+    for name, data in sorted(files.items(), key=lambda kv: kv[0] == main_name):
+        dest = target if name == main_name else target.with_name(name)
+        written.append(write_bytes_atomic(dest, data))
+    return written

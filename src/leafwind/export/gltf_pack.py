@@ -1,0 +1,226 @@
+"""glTF 2.0 buffer packing: numpy arrays → accessors, one binary buffer, ``.glb`` or files.
+
+pygltflib holds the document (nodes, meshes, materials, animations); this module owns the
+bytes: every array goes into its own 4-byte aligned buffer view of one buffer, with the
+accessor's ``min``/``max`` computed from the values exactly as stored (float32), as the
+Khronos validator demands. Images are kept aside until the end, so the same document can
+become a single ``.glb`` (images embedded in the binary chunk) or a ``.gltf`` with a ``.bin``
+and ``.png`` files beside it.
+
+It knows nothing of leaves or animation: any leafwind glTF writer (static meshes, the baked
+animation) builds on :class:`GltfPacker`.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import struct
+from typing import Any
+from urllib.parse import quote
+
+import numpy as np
+import pygltflib as gl
+from numpy.typing import ArrayLike
+
+from leafwind.errors import ExportError
+
+__all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker"]
+
+ARRAY_BUFFER = 34962
+ELEMENT_ARRAY_BUFFER = 34963
+
+_COMPONENT = {
+    np.dtype(np.int8): 5120,
+    np.dtype(np.uint8): 5121,
+    np.dtype(np.int16): 5122,
+    np.dtype(np.uint16): 5123,
+    np.dtype(np.uint32): 5125,
+    np.dtype(np.float32): 5126,
+}
+_TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 9: "MAT3", 16: "MAT4"}
+_GLB_MAGIC = 0x46546C67  # "glTF"
+_CHUNK_JSON = 0x4E4F534A
+_CHUNK_BIN = 0x004E4942
+
+
+def _pad(n: int, align: int = 4) -> int:
+    return (-n) % align
+
+
+class GltfPacker:
+    """A glTF document under construction plus the binary data its accessors point into.
+
+    Parameters
+    ----------
+    generator : str
+        ``asset.generator``.
+
+    Attributes
+    ----------
+    doc : pygltflib.GLTF2
+        The document; add nodes, meshes, materials, animations to it directly, using the
+        indices the ``add_*`` methods return for binary data.
+    """
+
+    def __init__(self, generator: str = "leafwind") -> None:
+        self.doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator=generator))
+        self._blobs: list[bytes] = []
+        self._size = 0
+        self._images: list[tuple[int, bytes, str]] = []  # (image index, png, name)
+        self._dedupe: dict[tuple[bytes, int | None, bool], int] = {}
+
+    # ------------------------------------------------------------------ binary data
+    def add_view(self, data: bytes, *, target: int | None = None) -> int:
+        """Append ``data`` as a buffer view (4-byte aligned); return its index."""
+        self._blobs.append(b"\0" * _pad(self._size))
+        self._size += _pad(self._size)
+        view = gl.BufferView(buffer=0, byteOffset=self._size, byteLength=len(data))
+        if target is not None:
+            view.target = target
+        self._blobs.append(bytes(data))
+        self._size += len(data)
+        self.doc.bufferViews.append(view)
+        return len(self.doc.bufferViews) - 1
+
+    def add_accessor(self, array: ArrayLike, *, target: int | None = None,
+                     minmax: bool = False, normalized: bool = False,
+                     dedupe: bool = False) -> int:
+        """Store ``array`` (N, k) or (N,) as an accessor; return its index.
+
+        Parameters
+        ----------
+        array : array_like
+            dtype float32, uint32, uint16, uint8, int16 or int8 (convert beforehand: the
+            stored values are exactly these). Rows are elements, columns components
+            (1, 2, 3, 4, 9 or 16).
+        target : int, optional
+            ``ARRAY_BUFFER`` for vertex attributes, ``ELEMENT_ARRAY_BUFFER`` for indices;
+            None for animation data and the like.
+        minmax : bool
+            Write ``min``/``max`` (required for POSITION and animation inputs).
+        dedupe : bool
+            Reuse an earlier accessor holding the same bytes (shared key times).
+        """
+        a = np.ascontiguousarray(array)
+        if a.dtype not in _COMPONENT:
+            raise ExportError(f"accessor dtype must be one of {sorted(map(str, _COMPONENT))}, "
+                              f"got {a.dtype}")
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2 or a.shape[1] not in _TYPE or a.shape[0] == 0:
+            raise ExportError(f"accessor array must be (N ≥ 1, k in {sorted(_TYPE)}), "
+                              f"got shape {a.shape}")
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            raise ExportError("accessor values must be finite")
+        raw = a.tobytes()
+        key = (raw + str(a.shape).encode(), target, minmax)
+        if dedupe and key in self._dedupe:
+            return self._dedupe[key]
+        acc = gl.Accessor(bufferView=self.add_view(raw, target=target), byteOffset=0,
+                          componentType=_COMPONENT[a.dtype], count=int(a.shape[0]),
+                          type=_TYPE[a.shape[1]])
+        if normalized:
+            acc.normalized = True
+        if minmax:
+            cast = float if a.dtype.kind == "f" else int
+            acc.min = [cast(v) for v in a.min(axis=0)]
+            acc.max = [cast(v) for v in a.max(axis=0)]
+        self.doc.accessors.append(acc)
+        index = len(self.doc.accessors) - 1
+        if dedupe:
+            self._dedupe[key] = index
+        return index
+
+    def add_png(self, png: bytes, name: str) -> int:
+        """An image from PNG bytes (embedded in a .glb, a file beside a .gltf)."""
+        if not png.startswith(b"\x89PNG\r\n\x1a\n"):
+            raise ExportError(f"image {name!r} is not PNG data")
+        self.doc.images.append(gl.Image(name=name, mimeType="image/png"))
+        index = len(self.doc.images) - 1
+        self._images.append((index, bytes(png), name))
+        return index
+
+    def add_mesh_primitive(self, positions: ArrayLike, normals: ArrayLike | None = None,
+                           uvs: ArrayLike | None = None, indices: ArrayLike | None = None,
+                           *, material: int | None = None) -> gl.Primitive:
+        """A triangle primitive from vertex arrays (float32) and (F, 3) indices."""
+        pos = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
+        attrs = gl.Attributes(POSITION=self.add_accessor(pos, target=ARRAY_BUFFER, minmax=True))
+        if normals is not None:
+            attrs.NORMAL = self.add_accessor(np.asarray(normals, dtype=np.float32),
+                                             target=ARRAY_BUFFER)
+        if uvs is not None:
+            attrs.TEXCOORD_0 = self.add_accessor(np.asarray(uvs, dtype=np.float32),
+                                                 target=ARRAY_BUFFER)
+        prim = gl.Primitive(attributes=attrs, mode=gl.TRIANGLES)
+        if indices is not None:
+            idx = np.asarray(indices).reshape(-1)
+            dtype = np.uint16 if len(pos) < 65535 else np.uint32
+            prim.indices = self.add_accessor(idx.astype(dtype), target=ELEMENT_ARRAY_BUFFER)
+        if material is not None:
+            prim.material = material
+        return prim
+
+    # ------------------------------------------------------------------ output
+    def _finish(self, *, embed: bool, stem: str) -> tuple[gl.GLTF2, bytes, dict[str, bytes]]:
+        doc = copy.deepcopy(self.doc)
+        blobs = list(self._blobs)
+        size = self._size
+        files: dict[str, bytes] = {}
+        for index, png, name in self._images:
+            img = doc.images[index]
+            if embed:
+                blobs.append(b"\0" * _pad(size))
+                size += _pad(size)
+                doc.bufferViews.append(gl.BufferView(buffer=0, byteOffset=size,
+                                                     byteLength=len(png)))
+                blobs.append(png)
+                size += len(png)
+                img.bufferView = len(doc.bufferViews) - 1
+            else:
+                fname = f"{stem}_{name}.png"
+                img.uri = quote(fname)
+                img.mimeType = None
+                files[fname] = png
+        blobs.append(b"\0" * _pad(size))
+        binary = b"".join(blobs)
+        if binary:
+            buf = gl.Buffer(byteLength=len(binary))
+            if not embed:
+                buf.uri = quote(f"{stem}.bin")
+                files[f"{stem}.bin"] = binary
+            doc.buffers = [buf]
+        return doc, binary, files
+
+    @staticmethod
+    def _json(doc: gl.GLTF2) -> bytes:
+        text = doc.gltf_to_json(separators=(",", ":"), indent=None)
+        # Round-trip through json to fail here, not in a viewer, on anything non-standard.
+        return json.dumps(json.loads(text), separators=(",", ":"),
+                          allow_nan=False).encode("utf-8")
+
+    def glb(self) -> bytes:
+        """The whole document as one binary glTF (``.glb``)."""
+        doc, binary, _ = self._finish(embed=True, stem="")
+        js = self._json(doc)
+        js += b" " * _pad(len(js))
+        chunks = struct.pack("<II", len(js), _CHUNK_JSON) + js
+        if binary:
+            chunks += struct.pack("<II", len(binary), _CHUNK_BIN) + binary
+        return struct.pack("<III", _GLB_MAGIC, 2, 12 + len(chunks)) + chunks
+
+    def gltf_files(self, stem: str) -> dict[str, bytes]:
+        """``{file name: bytes}``: ``stem.gltf`` (JSON) last, ``stem.bin`` and images first."""
+        if not stem or "/" in stem or "\\" in stem:
+            raise ExportError(f"file stem must be a plain file name, got {stem!r}")
+        doc, _, files = self._finish(embed=False, stem=stem)
+        files[f"{stem}.gltf"] = self._json(doc)
+        return files
+
+    def info(self) -> dict[str, Any]:
+        """Counts, for reports: nodes, meshes, accessors, animation channels, bytes."""
+        return {"nodes": len(self.doc.nodes), "meshes": len(self.doc.meshes),
+                "accessors": len(self.doc.accessors),
+                "channels": sum(len(a.channels) for a in self.doc.animations),
+                "bytes": self._size + sum(len(p) for _, p, _ in self._images)}

@@ -1,0 +1,175 @@
+"""Keyframe maths for baked animation: quaternion sign continuity, slerp, key reduction.
+
+glTF's LINEAR interpolation is a lerp for translations and scales and a slerp for
+rotations (glTF 2.0 §3.11.3). ``q`` and ``−q`` are the same rotation but slerp between
+keys of opposite hemispheres takes the long way round, so :func:`quat_continuous` picks
+each key's sign to agree with the previous one.
+
+:func:`reduce_keys` drops the keys that the interpolation of the kept neighbours
+reproduces: a key is dropped only if every dropped key of its segment is reproduced within
+``tol`` (translation and scale: the largest component difference; rotation: the angle
+between the rotations, radians). The first and last keys are always kept. It is greedy
+(each segment as long as it can be), in lockstep over many channels at once, so a canopy
+of thousands of channels costs one numpy pass per key.
+
+Arrays: ``times (T,)``, values ``(C, T, k)`` for C channels of T keys with k components.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind.errors import ExportError
+
+__all__ = ["quat_angle", "quat_continuous", "quat_slerp", "reduce_keys", "sample_linear"]
+
+MAX_SPAN = 512  # longest segment considered, keys (bounds the work per pass)
+
+
+def quat_continuous(q: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternions ``(..., T, 4)`` with signs chosen so consecutive keys have dot ≥ 0.
+
+    The first key keeps its sign; key k is negated when its dot product with the (already
+    fixed) key k − 1 is negative.
+    """
+    a = np.array(q, dtype=np.float64)
+    if a.shape[-1:] != (4,) or a.ndim < 2:
+        raise ExportError(f"quaternions must have shape (..., T, 4), got {a.shape}")
+    a /= np.linalg.norm(a, axis=-1, keepdims=True)
+    # Sign flips between neighbours, accumulated: key k's sign is the product of all flips
+    # up to k (a flip of an unflipped pair is decided on the original values, the same).
+    dots = np.sum(a[..., 1:, :] * a[..., :-1, :], axis=-1)
+    flips = np.where(dots < 0, -1.0, 1.0)
+    sign = np.concatenate([np.ones((*a.shape[:-2], 1)), np.cumprod(flips, axis=-1)], axis=-1)
+    return a * sign[..., None]
+
+
+def quat_slerp(q0: ArrayLike, q1: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+    """Spherical linear interpolation from ``q0`` to ``q1`` at ``u`` in [0, 1] (broadcast).
+
+    Exactly the glTF LINEAR rotation interpolation: no sign flip is made here (the keys
+    are expected continuous); nearly equal keys fall back to a normalised lerp.
+    """
+    a = np.asarray(q0, dtype=np.float64)
+    b = np.asarray(q1, dtype=np.float64)
+    t = np.asarray(u, dtype=np.float64)[..., None]
+    d = np.clip(np.sum(a * b, axis=-1, keepdims=True), -1.0, 1.0)
+    theta = np.arccos(d)
+    s = np.sin(theta)
+    small = s < 1e-9
+    safe = np.where(small, 1.0, s)
+    w0 = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    w1 = np.where(small, t, np.sin(t * theta) / safe)
+    out = w0 * a + w1 * b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def quat_angle(q0: ArrayLike, q1: ArrayLike) -> NDArray[np.float64]:
+    """Angle of the rotation between unit quaternions (either sign), radians."""
+    d = np.abs(np.sum(np.asarray(q0) * np.asarray(q1), axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+def sample_linear(times: ArrayLike, values: ArrayLike, t: ArrayLike, *,
+                  rotation: bool = False) -> NDArray[np.float64]:
+    """Evaluate one LINEAR glTF sampler at times ``t`` (clamped to the key range).
+
+    Parameters
+    ----------
+    times : array_like of shape (K,)
+        Key times, strictly increasing.
+    values : array_like of shape (K, k)
+    t : array_like of shape (M,)
+    rotation : bool
+        Slerp (quaternions) instead of lerp.
+
+    Returns
+    -------
+    ndarray of shape (M, k)
+    """
+    tk = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    tt = np.clip(np.asarray(t, dtype=np.float64), tk[0], tk[-1])
+    if tk.size == 1:
+        return np.repeat(v[:1], tt.size, axis=0)
+    i = np.clip(np.searchsorted(tk, tt, side="right") - 1, 0, tk.size - 2)
+    u = (tt - tk[i]) / (tk[i + 1] - tk[i])
+    if rotation:
+        return quat_slerp(v[i], v[i + 1], u)
+    return v[i] + u[:, None] * (v[i + 1] - v[i])
+
+
+def _segment_error(times: NDArray, values: NDArray, start: NDArray, end: NDArray,
+                   rotation: bool) -> NDArray:
+    """Largest error over the inner keys of segment [start, end] of each channel, (C,)."""
+    width = int((end - start).max()) - 1
+    if width <= 0:
+        return np.zeros(start.shape)
+    c = np.arange(start.size)[:, None]
+    k = start[:, None] + 1 + np.arange(width)[None, :]          # (C, W) inner key indices
+    inside = k < end[:, None]
+    k = np.minimum(k, end[:, None])
+    t0, t1 = times[start][:, None], times[end][:, None]
+    u = (times[k] - t0) / (t1 - t0)
+    v0, v1 = values[c[:, 0], start][:, None], values[c[:, 0], end][:, None]
+    truth = values[c, k]
+    if rotation:
+        err = quat_angle(quat_slerp(v0, v1, u), truth)
+    else:
+        err = np.abs(v0 + u[..., None] * (v1 - v0) - truth).max(axis=-1)
+    return np.where(inside, err, 0.0).max(axis=1)
+
+
+def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
+                rotation: bool = False) -> list[NDArray[np.intp]]:
+    """Indices of the keys to keep for each of ``C`` channels.
+
+    Parameters
+    ----------
+    times : array_like of shape (T,)
+        Key times, strictly increasing.
+    values : array_like of shape (C, T, k)
+        Key values (quaternions: continuous in sign, see :func:`quat_continuous`).
+    tol : float or array_like of shape (C,)
+        Largest allowed error at a dropped key: component difference (translation, scale)
+        or angle in radians (rotation), ≥ 0.
+    rotation : bool
+        The channels are quaternions, interpolated by slerp.
+
+    Returns
+    -------
+    list of C ndarrays of int
+        Increasing key indices, always including 0 and T − 1.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 3 or v.shape[1] != t.size:
+        raise ExportError(f"values must have shape (C, {t.size}, k), got {v.shape}")
+    n_ch, n = v.shape[0], t.size
+    eps = np.broadcast_to(np.asarray(tol, dtype=np.float64), (n_ch,))
+    if np.any(~(eps >= 0)):
+        raise ExportError(f"tolerance must be ≥ 0, got {eps.min()}")
+    if n <= 2:
+        return [np.arange(n, dtype=np.intp) for _ in range(n_ch)]
+    kept: list[list[int]] = [[0] for _ in range(n_ch)]
+    start = np.zeros(n_ch, dtype=np.intp)
+    end = np.full(n_ch, 2, dtype=np.intp)   # candidate end of each channel's segment
+    active = np.ones(n_ch, dtype=bool)
+    while np.any(active):
+        idx = np.flatnonzero(active)
+        ok = _segment_error(t, v[idx], start[idx], end[idx], rotation) <= eps[idx]
+        ok &= (end[idx] - start[idx]) <= MAX_SPAN
+        grow, stop = idx[ok], idx[~ok]
+        # A failed candidate: keep end − 1 and start the next segment there.
+        for ch in stop:
+            kept[ch].append(int(end[ch] - 1))
+        start[stop] = end[stop] - 1
+        end[stop] = start[stop] + 2
+        end[grow] += 1
+        # end == n: [start, n − 1] is verified (or is a single step), so keep the last key.
+        finished = active & (end >= n)
+        for ch in np.flatnonzero(finished):
+            kept[ch].append(n - 1)
+        active &= ~finished
+    return [np.asarray(sorted(set(k)), dtype=np.intp) for k in kept]
