@@ -187,6 +187,42 @@ def poses_cmd(
               compare_helix=compare_helix)
 
 
+# ------------------------------------------------------------------ export (glTF)
+@app.command("export")
+def export_cmd(
+    scene_file: Annotated[
+        Path | None, typer.Argument(metavar="[SCENE]", help="Scene file (default: embedded).")
+    ] = None,
+    output: Annotated[
+        Path, typer.Option("--output", "-o",
+                           help="scene.glb (one file) or scene.gltf (+ .bin, .png).")
+    ] = Path("scene.glb"),
+    duration: Annotated[float | None, typer.Option(help="Seconds (default: the scene's).")] = None,
+    fps: Annotated[float | None, typer.Option(help="Keys per second (default: the scene's).")
+                   ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (default: the scene's).")] = None,
+    tolerance: Annotated[float | None, typer.Option(
+        help="Drop keys that linear interpolation reproduces within this many metres "
+             "(rotations: radians per metre of reach). Default: keep every key.")] = None,
+    loop: Annotated[bool | None, typer.Option(
+        "--loop/--no-loop", help="Last key = first key (default: when the motion loops).")
+    ] = None,
+    texture_size: Annotated[int, typer.Option(help="Leaf texture pixels (longer side).")] = 512,
+) -> None:
+    """Export the scene with its wind motion baked into a glTF 2.0 animation."""
+    from leafwind.export.gltf import check_gltf_path, save_gltf
+    from leafwind.scene import load_scene
+
+    check_gltf_path(output, "--output")
+    scene = load_scene(scene_file)
+    if seed is not None:
+        scene = scene.with_(seed=seed)
+    paths = save_gltf(output, scene, duration=duration, fps=fps, tolerance=tolerance,
+                      loop=loop, texture_resolution=texture_size)
+    for p in paths:
+        typer.echo(f"wrote {p}")
+
+
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""
