@@ -223,6 +223,51 @@ def export_cmd(
         typer.echo(f"wrote {p}")
 
 
+# ---------------------------------------------------------------------- mesh
+@app.command("mesh")
+def mesh_cmd(
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Output: .obj (+ .mtl, .png) or .glb.")
+    ],
+    outline: Annotated[
+        Path | None, typer.Option(help="Outline file (.csv, .json, .svg); default Cornus walteri.")
+    ] = None,
+    image: Annotated[
+        Path | None, typer.Option(help="Photo or scan of a leaf on a plain background.")
+    ] = None,
+    texture: Annotated[
+        Path | None, typer.Option(help="Your own texture image (covers the outline's box).")
+    ] = None,
+    petiole_end: Annotated[
+        str | None, typer.Option(help="With --image: top, bottom, left or right.")
+    ] = None,
+    length: Annotated[
+        float | None, typer.Option(help="With --image: lamina length in metres.")
+    ] = None,
+    fold: Annotated[float, typer.Option(help="Midrib fold per half, degrees.")] = 0.0,
+    curl: Annotated[float, typer.Option(help="Curl along the midrib, degrees.")] = 0.0,
+    detail: Annotated[int, typer.Option(help="Grid divisions along the lamina (0: outline only).")
+                      ] = 0,
+    max_triangles: Annotated[
+        int | None, typer.Option(help="Level of detail: at most this many triangles per side.")
+    ] = None,
+    texture_size: Annotated[int, typer.Option(help="Procedural texture size, pixels.")] = 512,
+    seed: Annotated[int, typer.Option(help="Seed of the procedural texture.")] = 0,
+    preview: Annotated[
+        Path | None, typer.Option(help="Also write a PNG: outline, triangles, texture + uvs.")
+    ] = None,
+) -> None:
+    """Build a leaf (lamina + petiole, textured) and write it as OBJ or glb."""
+    from leafwind.geometry.cli_support import run_mesh
+
+    for line in run_mesh(
+        output=output, outline=outline, image=image, texture=texture, petiole_end=petiole_end,
+        length=length, fold_deg=fold, curl_deg=curl, detail=detail,
+        max_triangles=max_triangles, texture_size=texture_size, seed=seed, preview=preview,
+    ):
+        typer.echo(line)
+
+
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""
