@@ -17,8 +17,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/leafwind noise --method mpd --beta 2.0 --levels 14 --count 8 --seed 7 \
-		--output leafwind-demo-noise.npy --plot leafwind-demo-noise.png
+	$(BIN)/leafwind render --output leafwind-demo.mp4 --duration 10 --fps 30 \
+		--size 1280x720 --poster leafwind-demo.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench

@@ -268,6 +268,69 @@ def mesh_cmd(
         typer.echo(line)
 
 
+# -------------------------------------------------------------------- render
+@app.command("render")
+def render_cmd(
+    scene: Annotated[
+        Path | None, typer.Argument(help="Scene TOML file (default: the embedded scene).")
+    ] = None,
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="out.mp4, out.gif, or a folder for PNGs.")
+    ] = Path("leafwind.mp4"),
+    duration: Annotated[float | None, typer.Option(help="Seconds (default: scene's).")] = None,
+    fps: Annotated[float | None, typer.Option(help="Frames per second (default: scene's).")] = None,
+    size: Annotated[str | None, typer.Option(help="WIDTHxHEIGHT, e.g. 1280x720.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Override the scene's seed.")] = None,
+    quality: Annotated[str, typer.Option(help="draft, normal or high.")] = "normal",
+    motion: Annotated[str, typer.Option(help="gpu (vertex shader) or cpu (reference).")] = "gpu",
+    poster: Annotated[
+        Path | None, typer.Option(help="Also write the middle frame as a PNG.")
+    ] = None,
+) -> None:
+    """Render a scene's leaves in the wind to a video (OpenGL, headless)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from leafwind.export.video import output_format
+    from leafwind.render.job import parse_size, render_video
+    from leafwind.scene import load_scene
+
+    output_format(output)
+    dims = parse_size(size) if size is not None else None
+    sc = load_scene(scene)
+    if seed is not None:
+        sc = sc.with_(seed=seed)
+    console = Console(stderr=True, highlight=False)
+    columns = (TextColumn("rendering"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[fps]} fps"), TimeElapsedColumn(), TextColumn("ETA"),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        task = bar.add_task("render", total=None, fps="-")
+        import time as _time
+
+        start = _time.perf_counter()
+
+        def progress(done: int, total: int) -> None:
+            rate = done / max(_time.perf_counter() - start, 1e-9)
+            bar.update(task, completed=done, total=total, fps=f"{rate:.1f}")
+
+        res = render_video(sc, output, duration=duration, fps=fps, size=dims, quality=quality,
+                           motion=motion, poster=str(poster) if poster else None,
+                           progress=progress)
+    out = Console(highlight=False)
+    out.print(f"wrote {res.path} ({res.frames} frames, {res.size[0]}x{res.size[1]}, "
+              f"{res.fps:g} fps) in {res.seconds:.1f} s ({res.frames / res.seconds:.1f} fps)")
+    if res.poster is not None:
+        out.print(f"wrote {res.poster}")
+
+
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""

@@ -1,0 +1,125 @@
+"""The camera: a pinhole looking at a target, and framing on a scene's bounds.
+
+Right-handed, +Y up, metres (docs/conventions.md); the view looks down its own −Z, as in
+OpenGL and glTF.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind.errors import RenderError
+
+__all__ = ["Camera", "frame_bounds", "mat_look_at", "mat_ortho", "mat_perspective"]
+
+
+def mat_look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> NDArray:
+    """World → view transform, shape (4, 4), camera at ``eye`` looking at ``target``."""
+    e = np.asarray(eye, dtype=np.float64)
+    f = np.asarray(target, dtype=np.float64) - e
+    n = np.linalg.norm(f)
+    if not n > 0:
+        raise RenderError(f"camera eye and target must differ, got {e.tolist()}")
+    f /= n
+    u = np.asarray(up, dtype=np.float64)
+    s = np.cross(f, u)
+    if np.linalg.norm(s) < 1e-9:
+        s = np.cross(f, [0.0, 0.0, 1.0])
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ e
+    return m
+
+
+def mat_perspective(fov_y: float, aspect: float, near: float, far: float) -> NDArray:
+    """OpenGL projection (clip z in [−w, w]); ``fov_y`` in radians."""
+    f = 1.0 / math.tan(fov_y / 2)
+    m = np.zeros((4, 4))
+    m[0, 0], m[1, 1] = f / aspect, f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def mat_ortho(half_w: float, half_h: float, near: float, far: float) -> NDArray:
+    """Orthographic projection of the box [−hw, hw] × [−hh, hh] × [−far, −near] (view)."""
+    m = np.eye(4)
+    m[0, 0], m[1, 1] = 1 / half_w, 1 / half_h
+    m[2, 2] = -2 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera.
+
+    Attributes
+    ----------
+    eye, target : tuple of 3 floats
+        Position and look-at point, metres.
+    fov : float
+        Vertical field of view, degrees, in (1, 170).
+    up : tuple of 3 floats
+    near, far : float
+        Clip distances, metres (``far`` > ``near`` > 0).
+    """
+
+    eye: tuple[float, float, float] = (0.0, 0.3, 1.0)
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fov: float = 35.0
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    near: float = 0.01
+    far: float = 200.0
+
+    def __post_init__(self) -> None:
+        for name in ("eye", "target", "up"):
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise RenderError(f"camera.{name} must be 3 finite numbers, got "
+                                  f"{getattr(self, name)!r}")
+        if not 1.0 < float(self.fov) < 170.0:
+            raise RenderError(f"camera.fov must be in (1, 170) degrees, got {self.fov}")
+        if not 0 < self.near < self.far:
+            raise RenderError(f"camera near/far must satisfy 0 < near < far, got "
+                              f"{self.near}, {self.far}")
+
+    def view(self) -> NDArray:
+        return mat_look_at(self.eye, self.target, self.up)
+
+    def projection(self, aspect: float) -> NDArray:
+        return mat_perspective(math.radians(self.fov), aspect, self.near, self.far)
+
+    def distance(self, points: ArrayLike) -> NDArray:
+        """Distance of points ``(N, 3)`` from the eye, (N,)."""
+        return np.linalg.norm(np.asarray(points, dtype=np.float64) - np.asarray(self.eye), axis=-1)
+
+
+def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0,
+                 azimuth: float = 25.0, elevation: float = 22.0, margin: float = 1.1) -> Camera:
+    """A camera that sees the box ``bounds`` ``[[min], [max]]`` whole.
+
+    It looks at the box's centre from ``azimuth`` degrees around +Y (0 = from +Z) and
+    ``elevation`` degrees above the horizon, at the distance where the box's bounding
+    sphere (times ``margin``) fits the narrower field of view.
+    """
+    b = np.asarray(bounds, dtype=np.float64)
+    if b.shape != (2, 3) or not np.all(np.isfinite(b)):
+        raise RenderError(f"bounds must be a finite (2, 3) array, got shape {b.shape}")
+    centre = b.mean(axis=0)
+    radius = max(float(np.linalg.norm(b[1] - b[0])) / 2, 1e-3) * margin
+    half = math.radians(fov) / 2
+    half_narrow = min(half, math.atan(math.tan(half) * aspect))
+    dist = radius / math.sin(half_narrow)
+    az, el = math.radians(azimuth), math.radians(elevation)
+    d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+    eye = centre + dist * d
+    return Camera(eye=tuple(eye), target=tuple(centre), fov=fov,
+                  near=max(dist - 4 * radius, dist * 0.02), far=dist + 400 * radius)

@@ -1,0 +1,634 @@
+"""Draw a scene's leaves, petioles and branches with OpenGL (moderngl), one frame at a time.
+
+One instanced draw per mesh kind (full lamina, cheap lamina, petiole, twig tube, branch
+tube). The motion comes either from the CPU (``motion="cpu"``: the motion module's world
+matrices uploaded every frame, the reference) or from the vertex shader (``motion="gpu"``:
+per-leaf parameters uploaded once as instance attributes, the noise channels' tables as a
+texture, so the CPU's work per frame does not grow with the number of leaves).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from leafwind.errors import RenderError
+from leafwind.render import shaders as S
+from leafwind.render.camera import Camera, frame_bounds, mat_look_at, mat_ortho
+from leafwind.render.context import create_context
+
+__all__ = ["MOTIONS", "Look", "Renderer", "scene_bounds"]
+
+MOTIONS = ("gpu", "cpu")
+
+
+@dataclass(frozen=True)
+class Look:
+    """The default look: a soft summer afternoon. Colours are linear RGB."""
+
+    sun_direction: tuple[float, float, float] = (-0.45, 0.80, 0.55)   # towards the sun
+    sun_color: tuple[float, float, float] = (1.55, 1.42, 1.20)
+    sky_zenith: tuple[float, float, float] = (0.23, 0.40, 0.70)
+    sky_horizon: tuple[float, float, float] = (0.70, 0.79, 0.88)
+    ground_color: tuple[float, float, float] = (0.085, 0.095, 0.045)
+    petiole_color: tuple[float, float, float] = (0.22, 0.16, 0.06)
+    bark_color: tuple[float, float, float] = (0.17, 0.12, 0.085)
+    ground: bool = True
+    ground_drop: float = 1.2      # ground below the scene's lowest point, × scene size
+    fog: float = 6.0              # fog starts at this many scene sizes from the eye
+    fold: float = 0.12            # lamina fold about the midrib, rad
+    curl: float = 0.25            # lamina curl along the midrib, rad
+
+
+def _mat_cols(m: NDArray) -> NDArray[np.float32]:
+    """(N, 4, 4) row-major column-vector matrices → GLSL column-major float32 (N, 16)."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).transpose(0, 2, 1)).reshape(-1, 16)
+
+
+def _u(prog: Any, name: str, value: Any) -> None:
+    if name in prog:
+        u = prog[name]
+        if isinstance(value, np.ndarray) and value.shape == (4, 4):
+            u.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
+        else:
+            u.value = value
+
+
+def scene_bounds(scene: Any) -> NDArray[np.float64]:
+    """Axis-aligned bounds ``(2, 3)`` of a scene at rest: branches and leaves."""
+    lay = scene.layout
+    spec = scene.leaf_spec
+    reach = (spec.petiole_length + spec.lamina_length) * scene.leaf_scale
+    tips = lay.leaf_rest[:, :3, 3] + reach[:, None] * lay.leaf_rest[:, :3, 2]
+    ends = lay.branch_rest[:, :3, 3] + lay.branch_length[:, None] * lay.branch_rest[:, :3, 2]
+    pts = np.concatenate([lay.leaf_rest[:, :3, 3], tips, lay.branch_rest[:, :3, 3], ends])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.5 * float(np.max(reach)) * 0.6
+    return np.stack([lo - pad, hi + pad])
+
+
+@dataclass
+class _Mesh:
+    vbo: Any
+    ibo: Any
+    triangles: int
+
+
+@dataclass
+class _Stats:
+    triangles: int = 0
+    full_leaves: int = 0
+    lod_leaves: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class Renderer:
+    """Render frames of a :class:`leafwind.scene.Scene`.
+
+    Parameters
+    ----------
+    scene : leafwind.scene.Scene
+    size : (int, int)
+        Width, height in pixels.
+    samples : int
+        MSAA samples (clamped to what the driver offers; 0 or 1 for none).
+    motion : {"gpu", "cpu"}
+        Where the motion is evaluated (see the module docstring).
+    shadows : bool
+        Sun shadow map (soft, PCF).
+    shadow_size : int
+        Shadow map resolution.
+    detail : int
+        Lamina grid refinement of the full-detail mesh (``lamina_mesh(detail=...)``).
+    lod_pixels : float
+        Leaves whose lamina spans fewer pixels than this at rest use the cheap lamina (a
+        4-triangle card, no petiole); 0 disables the level of detail.
+    camera : Camera, optional
+        Default: the scene's camera, or one framed on the scene's bounds.
+    ctx : moderngl.Context, optional
+        Default: :func:`~leafwind.render.create_context`.
+    """
+
+    def __init__(self, scene: Any, *, size: tuple[int, int] = (1280, 720), samples: int = 4,
+                 motion: str = "gpu", shadows: bool = True, shadow_size: int = 2048,
+                 detail: int = 6, lod_pixels: float = 14.0, camera: Camera | None = None,
+                 look: Look | None = None, ctx: Any = None) -> None:
+        import moderngl
+
+        if motion not in MOTIONS:
+            raise RenderError(f"motion must be one of {MOTIONS}, got {motion!r}")
+        w, h = (int(size[0]), int(size[1]))
+        if not (16 <= w <= 8192 and 16 <= h <= 8192):
+            raise RenderError(f"size must be within 16..8192 pixels each, got {w}x{h}")
+        self.size = (w, h)
+        self.scene = scene
+        self.look = look or Look()
+        self.rig = scene.rig
+        self.spec = scene.leaf_spec
+        self.leaf_scale = np.asarray(scene.leaf_scale, dtype=np.float64)
+        self.n_leaves = len(self.rig.leaves)
+        self.bounds = scene_bounds(scene)
+        self.camera = camera or self._scene_camera(scene)
+        self._own_ctx = ctx is None
+        self.ctx = create_context() if ctx is None else ctx
+        ctx = self.ctx
+        self.samples = max(0, min(int(samples), int(ctx.max_samples))) if samples > 1 else 0
+        self.shadows = bool(shadows)
+        self.stats = _Stats()
+        self.motion = motion
+        if motion == "gpu" and not self._gpu_supported():
+            self.motion = "cpu"
+        # --- targets
+        self._color_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
+        self._depth_rb = ctx.depth_renderbuffer((w, h), samples=self.samples)
+        self._fbo = ctx.framebuffer([self._color_rb], self._depth_rb)
+        if self.samples:
+            self._resolve_rb = ctx.renderbuffer((w, h), 4)
+            self._resolve = ctx.framebuffer([self._resolve_rb])
+        else:
+            self._resolve = self._fbo
+        self._shadow_tex = ctx.depth_texture((shadow_size, shadow_size))
+        self._shadow_tex.compare_func = "<="
+        self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
+        self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
+        self._shadow_size = shadow_size
+        self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
+        # --- meshes and texture
+        from leafwind.geometry import TextureFrame, lamina_mesh, petiole_mesh
+
+        frame = TextureFrame.around(self.spec.outline)
+        lam = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
+                          detail=detail, fold=self.look.fold, curl=self.look.curl,
+                          sides="upper", frame=frame)
+        lod = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
+                          max_triangles=4, sides="upper", frame=frame)
+        pet = petiole_mesh(self.spec.petiole_base_radius, self.spec.petiole_top_radius,
+                           self.spec.petiole_length, 8, 1)
+        tube = petiole_mesh(1.0, 1.0, 1.0, 10, 1)
+        self._meshes = {k: self._upload(m) for k, m in
+                        (("lamina", lam), ("lod", lod), ("petiole", pet), ("tube", tube))}
+        self._texture = self._leaf_texture(frame)
+        # --- LOD split (static: the camera does not move during a render)
+        self._lod_split()
+        # --- programs
+        kinds = ("leaf", "twig", "static") if self.motion == "gpu" else ("static",)
+        self._progs: dict[tuple[str, bool], Any] = {}
+        for kind in kinds:
+            for shadow in (False, True):
+                self._progs[(kind, shadow)] = self._program(kind, shadow)
+        self._sky = ctx.program(vertex_shader=S.defines() + S.SKY_VERTEX,
+                                fragment_shader=S.defines() + S.SKY_FRAGMENT)
+        self._sky_vao = ctx.vertex_array(self._sky, [])
+        self._setup_instances()
+        self._moderngl = moderngl
+
+    # ------------------------------------------------------------------ setup
+    def _scene_camera(self, scene: Any) -> Camera:
+        cfg = getattr(scene, "config", None)
+        cam = getattr(cfg, "camera", None)
+        aspect = self.size[0] / self.size[1]
+        span = float(np.linalg.norm(self.bounds[1] - self.bounds[0]))
+        if cam is not None and "camera" in cfg.model_fields_set:
+            dist = float(np.linalg.norm(np.subtract(cam.position, cam.target)))
+            return Camera(eye=tuple(cam.position), target=tuple(cam.target), up=tuple(cam.up),
+                          fov=float(cam.fov), near=max(1e-3, 0.05 * min(dist, span)),
+                          far=max(100.0, 200 * span))
+        return frame_bounds(self.bounds, aspect=aspect)
+
+    def _gpu_supported(self) -> bool:
+        br = self.rig.branches
+        bearing = np.zeros(len(br), dtype=bool)
+        bearing[np.unique(self.rig.branch_index)] = True
+        par = br.parent
+        # A leaf-bearing branch's parent, and every structural branch's parent, must be
+        # structural (or the world): then the CPU poses a bounded set of branches.
+        ok_twig = np.all((par[bearing] < 0) | ~bearing[np.maximum(par[bearing], 0)])
+        ok_struct = np.all((par[~bearing] < 0) | ~bearing[np.maximum(par[~bearing], 0)])
+        drives = self.rig.leaves.drives
+        same_delay = all(np.array_equal(d.delay, drives[0].delay) for d in drives)
+        return bool(ok_twig and ok_struct and same_delay)
+
+    def _upload(self, mesh: Any) -> _Mesh:
+        data = np.concatenate([mesh.positions, mesh.normals, mesh.uvs], axis=1)
+        vbo = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
+        ibo = self.ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
+        return _Mesh(vbo, ibo, mesh.triangle_count)
+
+    def _leaf_texture(self, frame: Any) -> Any:
+        from leafwind.render.texture import leaf_texture
+
+        path = getattr(getattr(getattr(self.scene, "config", None), "leaf", None), "texture", None)
+        if path:
+            from PIL import Image
+
+            full = self.scene.base_dir / path
+            try:
+                img = np.asarray(Image.open(full).convert("RGBA"))
+            except OSError as exc:
+                raise RenderError(f"leaf.texture: cannot read {full}: {exc}") from None
+        else:
+            img = leaf_texture(self.spec, frame)
+        tex = self.ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
+        tex.build_mipmaps()
+        tex.filter = (self._mgl().LINEAR_MIPMAP_LINEAR, self._mgl().LINEAR)
+        tex.anisotropy = 8.0
+        tex.repeat_x = tex.repeat_y = False
+        return tex
+
+    @staticmethod
+    def _mgl() -> Any:
+        import moderngl
+
+        return moderngl
+
+    def _lod_split(self) -> None:
+        n = self.n_leaves
+        full = np.ones(n, dtype=bool)
+        self._lod_pixels = 0.0
+        if n > 1:
+            pos = self.scene.layout.leaf_rest[:, :3, 3]
+            dist = np.maximum(self.camera.distance(pos), 1e-6)
+            focal = self.size[1] / (2 * math.tan(math.radians(self.camera.fov) / 2))
+            px = focal * self.spec.lamina_length * self.leaf_scale / dist
+            full = px >= 14.0
+        self._full_idx = np.flatnonzero(full)
+        self._lod_idx = np.flatnonzero(~full)
+        self.stats.full_leaves = int(full.sum())
+        self.stats.lod_leaves = int(n - full.sum())
+
+    def _program(self, kind: str, shadow: bool) -> Any:
+        names = {"leaf": ["PART_LEAF"], "twig": ["PART_TWIG"], "static": ["PART_STATIC"]}[kind]
+        if kind != "static":
+            names.append("GPU_MOTION")
+        if shadow:
+            names.append("SHADOW")
+        motion = S.MOTION_GLSL if "GPU_MOTION" in names else ""
+        vs = S.defines(*names) + motion + S.VERTEX
+        fs = S.defines() + (S.SHADOW_FRAGMENT if shadow else S.FRAGMENT)
+        try:
+            return self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+        except Exception as exc:  # the driver's compile log
+            raise RenderError(f"shader compile failed ({kind}): {exc}") from None
+
+    # ---------------------------------------------------------------- instances
+    def _setup_instances(self) -> None:
+        br = self.rig.branches
+        nb = len(br)
+        size = np.zeros((nb, 4), dtype=np.float32)
+        size[:, 0] = br.thickness / 2
+        size[:, 1] = br.length
+        size[:, 2] = 0.55
+        self._vaos: list[tuple[str, Any, Any, int, str]] = []  # (part, vao, prog, n, mesh)
+        self._dyn: dict[str, Any] = {}
+        if self.motion == "cpu":
+            self._setup_cpu(size)
+        else:
+            self._setup_gpu(size)
+
+    def _vao(self, prog: Any, mesh: str, inst: list[tuple[Any, str, list[str]]]) -> Any:
+        m = self._meshes[mesh]
+        content = [(m.vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")]
+        for buf, fmt, attrs in inst:
+            content.append((buf, fmt + " /i", *attrs))
+        return self.ctx.vertex_array(prog, content, index_buffer=m.ibo, index_element_size=4,
+                                     skip_errors=True)
+
+    def _setup_cpu(self, size: NDArray) -> None:
+        ctx = self.ctx
+        nf, nl, nb = len(self._full_idx), len(self._lod_idx), len(self.rig.branches)
+        zeros = lambda n: ctx.buffer(np.zeros((max(n, 1), 4), np.float32).tobytes())  # noqa: E731
+        self._dyn = {
+            "full": ctx.buffer(reserve=max(nf, 1) * 64), "lod": ctx.buffer(reserve=max(nl, 1) * 64),
+            "pet": ctx.buffer(reserve=max(nf, 1) * 64), "branch": ctx.buffer(reserve=nb * 64),
+        }
+        zf, zl = zeros(nf), zeros(nl)
+        bsize = ctx.buffer(size.tobytes())
+        for shadow in (False, True):
+            prog = self._progs[("static", shadow)]
+            parts = [("lamina", "lamina", self._dyn["full"], zf, nf),
+                     ("lamina", "lod", self._dyn["lod"], zl, nl),
+                     ("petiole", "petiole", self._dyn["pet"], zf, nf),
+                     ("bark", "tube", self._dyn["branch"], bsize, nb)]
+            for part, mesh, mats, sz, n in parts:
+                if n == 0:
+                    continue
+                vao = self._vao(prog, mesh, [(mats, "16f", ["i_model"]), (sz, "4f", ["i_size"])])
+                self._vaos.append((part, vao, prog, n, "shadow" if shadow else "main"))
+
+    def _channel_rows(self) -> dict[int, int]:
+        rows: dict[int, int] = {}
+        chans: list[Any] = []
+
+        def add(ch: Any) -> None:
+            if ch is not None and id(ch) not in rows:
+                rows[id(ch)] = len(chans)
+                chans.append(ch)
+
+        drives = list(self.rig.leaves.drives) + list(self.rig.branches.drives or ())
+        for d in drives:
+            for ch in d.bank:
+                add(ch)
+            add(d.common)
+            add(d.gust)
+        from leafwind.noise import loop_slopes
+
+        width = max(c.table.size for c in chans)
+        if width > 16384 or len(chans) > 16384:
+            raise RenderError(f"noise tables too large for a texture: {len(chans)} x {width}")
+        tab = np.zeros((len(chans), width, 2), dtype=np.float32)
+        info = np.zeros((1, len(chans), 4), dtype=np.float32)
+        for i, c in enumerate(chans):
+            s = c.table.size
+            tab[i, :s, 0] = c.table
+            tab[i, :s, 1] = loop_slopes(c.table)
+            info[0, i] = (s, c.period, c.phase, 0.0)
+        self._noise_tex = self.ctx.texture((width, len(chans)), 2, tab.tobytes(), dtype="f4")
+        self._chan_tex = self.ctx.texture((len(chans), 1), 4, info.tobytes(), dtype="f4")
+        for t in (self._noise_tex, self._chan_tex):
+            t.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
+        return rows
+
+    def _setup_gpu(self, size: NDArray) -> None:
+        from leafwind.motion import BranchSet, ChannelDrive
+
+        ctx = self.ctx
+        rig = self.rig
+        br = rig.branches
+        nb = len(br)
+        rows = self._channel_rows()
+        lv = rig.leaves
+        # Drives' shared channels as uniforms.
+        def mix_uniforms(drives: tuple) -> tuple[list, list, list, list]:
+            com, cw, gust, gw = [], [], [], []
+            for d in drives:
+                com.append(float(rows.get(id(d.common), -1)))
+                cw.append(float(d.common_weight))
+                gust.append(float(rows.get(id(d.gust), -1)))
+                gw.append(float(d.gust_weight))
+            return com, cw, gust, gw
+        self._leaf_mix = mix_uniforms(lv.drives)
+        bdr = br.drives
+        self._twig_mix = mix_uniforms(bdr) if bdr else ([-1.0] * 2, [0.0] * 2, [-1.0] * 2,
+                                                         [0.0] * 2)
+        # Structural branches (not leaf-bearing): posed on the CPU, a bounded set.
+        bearing = np.zeros(nb, dtype=bool)
+        bearing[np.unique(rig.branch_index)] = True
+        struct = np.flatnonzero(~bearing)
+        self._struct_pos = -np.ones(nb, dtype=np.float32)
+        self._struct_pos[struct] = np.arange(struct.size)
+        self._struct_set = None
+        if struct.size:
+            remap = -np.ones(nb, dtype=np.intp)
+            remap[struct] = np.arange(struct.size)
+            par = np.where(br.parent[struct] >= 0, remap[np.maximum(br.parent[struct], 0)], -1)
+            sub_drives = None
+            if bdr is not None:
+                sub_drives = tuple(
+                    ChannelDrive(d.bank, d.index[struct], d.offset[struct], gust=d.gust,
+                                 gust_weight=d.gust_weight, delay=d.delay[struct],
+                                 common=d.common, common_weight=d.common_weight) for d in bdr)
+            self._struct_set = BranchSet(par, br.rest_world[struct], br.length[struct],
+                                         br.thickness[struct], br.amplitude[struct], sub_drives)
+        ns = max(struct.size, 1)
+        self._struct_tex = ctx.texture((4, ns), 4, _mat_cols(np.tile(np.eye(4), (ns, 1, 1)))
+                                       .tobytes(), dtype="f4")
+        self._struct_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
+        # Per-branch sway parameters (twig level).
+        tw = np.zeros((nb, 4), np.float32)
+        toff = np.zeros((nb, 4), np.float32)
+        tw[:, 0:2] = br.amplitude
+        if bdr is not None:
+            for k in range(2):
+                bank_rows = np.array([rows[id(c)] for c in bdr[k].bank], dtype=np.float32)
+                tw[:, 2 + k] = bank_rows[bdr[k].index]
+                toff[:, k] = bdr[k].offset
+                toff[:, 2 + k] = bdr[k].delay
+        trest = np.asarray(br.rest[:, :3, :], dtype=np.float32)            # (B, 3, 4)
+        bparent = np.where(br.parent >= 0, self._struct_pos[np.maximum(br.parent, 0)], -1.0)
+        # Per-leaf parameters.
+        n = self.n_leaves
+        att = np.asarray(rig.attachment[:, :3, :], dtype=np.float32)        # (L, 3, 4)
+        amp = np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1)
+        twig = rig.branch_index
+        disp = np.stack([lv.dx, lv.dy, self.leaf_scale, bparent[twig]], -1)
+        chan = np.empty((n, 4))
+        off = np.empty((n, 4))
+        for k, d in enumerate(lv.drives):
+            bank_rows = np.array([rows[id(c)] for c in d.bank], dtype=np.float64)
+            chan[:, k] = bank_rows[d.index]
+            off[:, k] = d.offset
+        chan[:, 3] = self.spec.petiole_length
+        off[:, 3] = lv.drives[0].delay
+        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off,
+                               trest[twig].reshape(n, 12), tw[twig], toff[twig]], axis=1)
+        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 52)
+        leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
+                      "i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff"]
+        fmt = " ".join(["4f"] * 12)
+        bufs = {
+            "full": ctx.buffer(leaf[self._full_idx].tobytes()) if self._full_idx.size else None,
+            "lod": ctx.buffer(leaf[self._lod_idx].tobytes()) if self._lod_idx.size else None,
+        }
+        self._leaf_params = leaf
+        # Twig tubes (leaf-bearing) on the GPU; structural branches as CPU matrices.
+        tw_idx = np.flatnonzero(bearing)
+        tsize = size[tw_idx].copy()
+        tsize[:, 3] = bparent[tw_idx]
+        twig_data = np.concatenate([trest[tw_idx].reshape(-1, 12), tw[tw_idx], toff[tw_idx],
+                                    tsize], axis=1).astype(np.float32)
+        twig_buf = ctx.buffer(np.ascontiguousarray(twig_data).tobytes())
+        ssize = ctx.buffer(np.ascontiguousarray(size[struct] if struct.size else size[:1])
+                           .tobytes())
+        self._dyn["struct"] = ctx.buffer(reserve=ns * 64)
+        self._struct_idx = struct
+        nf, nl = self._full_idx.size, self._lod_idx.size
+        for shadow in (False, True):
+            tag = "shadow" if shadow else "main"
+            p_leaf = self._progs[("leaf", shadow)]
+            for part, mesh, key, cnt in (("lamina", "lamina", "full", nf),
+                                          ("lamina", "lod", "lod", nl),
+                                          ("petiole", "petiole", "full", nf)):
+                if cnt:
+                    vao = self._vao(p_leaf, mesh, [(bufs[key], fmt, leaf_attrs)])
+                    self._vaos.append((part, vao, p_leaf, cnt, tag))
+            p_twig = self._progs[("twig", shadow)]
+            vao = self._vao(p_twig, "tube", [(twig_buf, " ".join(["4f"] * 6),
+                                              ["i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff",
+                                               "i_size"])])
+            self._vaos.append(("bark", vao, p_twig, tw_idx.size, tag))
+            if struct.size:
+                p_st = self._progs[("static", shadow)]
+                vao = self._vao(p_st, "tube", [(self._dyn["struct"], "16f", ["i_model"]),
+                                               (ssize, "4f", ["i_size"])])
+                self._vaos.append(("bark", vao, p_st, struct.size, tag))
+
+    # ---------------------------------------------------------------- per frame
+    def _update(self, t: float) -> None:
+        if self.motion == "cpu":
+            from leafwind.motion import mat_petiole_straight
+
+            p = self.rig.poses(np.array([t]))
+            s = self.leaf_scale
+            sm = np.zeros((self.n_leaves, 4, 4))
+            sm[:, 0, 0] = sm[:, 1, 1] = sm[:, 2, 2] = s
+            sm[:, 3, 3] = 1.0
+            world = p.world[:, 0] @ sm
+            self._dyn["full"].write(_mat_cols(world[self._full_idx]).tobytes())
+            if self._lod_idx.size:
+                self._dyn["lod"].write(_mat_cols(world[self._lod_idx]).tobytes())
+            local = p.local[self._full_idx, 0].copy()
+            local[:, :3, 3] /= s[self._full_idx, None]
+            pet = p.base[self._full_idx, 0] @ mat_petiole_straight(
+                local, self.spec.petiole_length) @ sm[self._full_idx]
+            self._dyn["pet"].write(_mat_cols(pet).tobytes())
+            self._dyn["branch"].write(_mat_cols(p.branch[:, 0]).tobytes())
+        else:
+            if self._struct_set is not None:
+                poses = self._struct_set.poses(np.array([t]))[:, 0]
+                cols = _mat_cols(poses)
+                self._struct_tex.write(cols.tobytes())
+                self._dyn["struct"].write(cols.tobytes())
+
+    def _light_vp(self) -> NDArray:
+        lo, hi = self.bounds
+        centre = (lo + hi) / 2
+        radius = self._light_radius
+        d = np.asarray(self.look.sun_direction, dtype=np.float64)
+        d /= np.linalg.norm(d)
+        view = mat_look_at(centre + d * radius * 3, centre)
+        return mat_ortho(radius, radius, radius * 1.0, radius * 5.0) @ view
+
+    def _set_common(self, prog: Any, vp: NDArray, light_vp: NDArray, t: float) -> None:
+        look = self.look
+        d = np.asarray(look.sun_direction, dtype=np.float64)
+        d /= np.linalg.norm(d)
+        _u(prog, "u_viewproj", vp)
+        _u(prog, "u_light_vp", light_vp)
+        _u(prog, "u_sun_dir", tuple(d))
+        _u(prog, "u_sun_color", look.sun_color)
+        _u(prog, "u_sky_zenith", look.sky_zenith)
+        _u(prog, "u_sky_horizon", look.sky_horizon)
+        _u(prog, "u_ground_color", look.ground_color)
+        _u(prog, "u_eye", tuple(float(x) for x in self.camera.eye))
+        _u(prog, "u_shadow_texel", 1.0 / self._shadow_size)
+        _u(prog, "u_shadow_on", int(self.shadows))
+        span = float(np.linalg.norm(self.bounds[1] - self.bounds[0]))
+        texel = self._light_radius * 2 / self._shadow_size
+        _u(prog, "u_penumbra", max(1.0, 0.004 * span / texel))
+        _u(prog, "u_ground_scale", 0.35 * span)
+        _u(prog, "u_fog_start", look.fog * span)
+        _u(prog, "u_fog_end", look.fog * span * 8)
+        _u(prog, "u_time", float(t))
+        if self.motion == "gpu":
+            for pre, mix in (("u_leaf_", self._leaf_mix), ("u_twig_", self._twig_mix)):
+                for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
+                    _u(prog, pre + name, tuple(val))
+        # Texture units: 0 leaf, 1 shadow, 2 noise, 3 channel info, 4 structural poses.
+        _u(prog, "u_tex", 0)
+        _u(prog, "u_shadow", 1)
+        _u(prog, "u_noise", 2)
+        _u(prog, "u_chan", 3)
+        _u(prog, "u_struct", 4)
+
+    def _bind(self) -> None:
+        self._texture.use(0)
+        self._shadow_tex.use(1)
+        if self.motion == "gpu":
+            self._noise_tex.use(2)
+            self._chan_tex.use(3)
+            self._struct_tex.use(4)
+
+    def _draw(self, pass_: str, vp: NDArray, light_vp: NDArray, t: float) -> None:
+        colours = {"petiole": self.look.petiole_color, "bark": self.look.bark_color}
+        for part, vao, prog, n, tag in self._vaos:
+            if tag != pass_:
+                continue
+            self._set_common(prog, vp, light_vp, t)
+            _u(prog, "u_part", {"lamina": 0, "petiole": 1, "bark": 2}[part])
+            _u(prog, "u_is_petiole", int(part == "petiole"))
+            _u(prog, "u_color", colours.get(part, (0.0, 0.0, 0.0)))
+            vao.render(self._mgl().TRIANGLES, instances=n)
+
+    def render(self, t: float) -> NDArray[np.uint8]:
+        """The frame at time ``t`` (s): ``(H, W, 3)`` uint8 sRGB, row 0 at the top."""
+        self.render_to_fbo(t)
+        w, h = self.size
+        data = self._resolve.read(components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1]
+
+    def render_to_fbo(self, t: float) -> None:
+        """Render the frame at ``t`` into the (resolved) framebuffer, without reading it."""
+        ctx = self.ctx
+        mgl = self._mgl()
+        self._update(float(t))
+        light_vp = self._light_vp()
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.disable(mgl.CULL_FACE)
+        self._bind()
+        if self.shadows:
+            self._shadow_fbo.use()
+            self._shadow_fbo.clear(depth=1.0)
+            ctx.viewport = (0, 0, self._shadow_size, self._shadow_size)
+            self._draw("shadow", light_vp, light_vp, t)
+        self._fbo.use()
+        ctx.viewport = (0, 0, *self.size)
+        self._fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        vp = self.camera.projection(self.size[0] / self.size[1]) @ self.camera.view()
+        self._bind()
+        self._set_common(self._sky, vp, light_vp, t)
+        _u(self._sky, "u_inv_viewproj", np.linalg.inv(vp))
+        _u(self._sky, "u_ground_y", float(self.ground_y))
+        _u(self._sky, "u_ground_on", float(self.look.ground))
+        self._sky_vao.render(mgl.TRIANGLES, vertices=3)
+        self._draw("main", vp, light_vp, t)
+        if self.samples:
+            ctx.copy_framebuffer(self._resolve, self._fbo)
+
+    @property
+    def ground_y(self) -> float:
+        lo, hi = self.bounds
+        return float(lo[1] - self.look.ground_drop * 0.25 * float(np.linalg.norm(hi - lo)))
+
+    @property
+    def triangles_per_frame(self) -> int:
+        m = self._meshes
+        n = self.stats.full_leaves * (m["lamina"].triangles + m["petiole"].triangles)
+        return n + self.stats.lod_leaves * m["lod"].triangles + len(self.rig.branches) * \
+            m["tube"].triangles
+
+    # ------------------------------------------------------------- parity check
+    def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:
+        """The lamina world matrices the vertex shader computes at ``t``, read back by
+        transform feedback: ``(L, 4, 4)`` in leaf order (``world · diag(s, s, s, 1)``)."""
+        if self.motion != "gpu":
+            raise RenderError("gpu_lamina_matrices needs motion='gpu'")
+        self._update(float(t))
+        vs = S.defines("PART_LEAF", "GPU_MOTION", "TRANSFORM_FEEDBACK") + S.MOTION_GLSL + S.VERTEX
+        prog = self.ctx.program(vertex_shader=vs,
+                                varyings=["tf_c0", "tf_c1", "tf_c2", "tf_c3"])
+        one = self.ctx.buffer(np.zeros((1, 8), np.float32).tobytes())
+        params = self.ctx.buffer(self._leaf_params.tobytes())
+        attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
+                 "i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff"]
+        vao = self.ctx.vertex_array(prog, [(one, "3f 3f 2f", "in_pos", "in_normal", "in_uv"),
+                                           (params, " ".join(["4f"] * 12) + " /i", *attrs)],
+                                    skip_errors=True)
+        out = self.ctx.buffer(reserve=self.n_leaves * 64)
+        self._set_common(prog, np.eye(4), np.eye(4), t)
+        _u(prog, "u_is_petiole", 0)
+        self._bind()
+        self._fbo.use()  # EGL without a surface has no default framebuffer to bind
+        vao.transform(out, mode=self._mgl().POINTS, vertices=1, instances=self.n_leaves)
+        cols = np.frombuffer(out.read(), dtype=np.float32).reshape(self.n_leaves, 4, 4)
+        for obj in (vao, out, params, one, prog):
+            obj.release()
+        return cols.transpose(0, 2, 1).astype(np.float64)
+
+    def release(self) -> None:
+        """Free the GL objects (and the context, if this renderer made it)."""
+        if self._own_ctx:
+            self.ctx.release()

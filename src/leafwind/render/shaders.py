@@ -1,0 +1,354 @@
+"""GLSL sources. One vertex shader, specialised by ``#define`` s:
+
+- ``PART_LEAF`` (lamina and petiole, per-leaf instances), ``PART_TWIG`` (leaf-bearing
+  branches, per-branch instances), ``PART_STATIC`` (a CPU matrix per instance);
+- ``GPU_MOTION``: the leaf's motion (eqs. 9-13) and its twig's sway evaluated here from
+  the noise tables, with the same monotone cubic interpolation as
+  :func:`leafwind.noise.loop_interp`; otherwise the CPU's matrices come per instance;
+- ``SHADOW``: depth from the sun only.
+"""
+
+from __future__ import annotations
+
+__all__ = ["FRAGMENT", "SHADOW_FRAGMENT", "SKY_FRAGMENT", "SKY_VERTEX", "VERTEX", "defines"]
+
+MOTION_GLSL = """
+uniform sampler2D u_noise;   // RG32F: (value, Fritsch-Carlson slope); row = channel
+uniform sampler2D u_chan;    // RGBA32F, width = channels: (S, period, phase, 0)
+uniform sampler2D u_struct;  // RGBA32F, 4 x B: world poses of non-leaf-bearing branches
+uniform float u_time;
+uniform vec3 u_leaf_common;  // channel row per axis (-1: none)
+uniform vec3 u_leaf_cw;      // common weight per axis
+uniform vec3 u_leaf_gust;
+uniform vec3 u_leaf_gw;
+uniform vec2 u_twig_common;
+uniform vec2 u_twig_cw;
+uniform vec2 u_twig_gust;
+uniform vec2 u_twig_gw;
+
+float chan_eval(float row, float t) {
+    int c = int(row + 0.5);
+    vec4 info = texelFetch(u_chan, ivec2(c, 0), 0);
+    float S = info.x;
+    float pos = mod((t + info.z) * (S / info.y), S);
+    float i0f = floor(pos);
+    float f = pos - i0f;
+    int n = int(S + 0.5);
+    int i0 = int(i0f);
+    if (i0 >= n) i0 = 0;
+    int i1 = i0 + 1;
+    if (i1 == n) i1 = 0;
+    vec2 a = texelFetch(u_noise, ivec2(i0, c), 0).rg;
+    vec2 b = texelFetch(u_noise, ivec2(i1, c), 0).rg;
+    float f2 = f * f;
+    float f3 = f2 * f;
+    float r = (2.0 * f3 - 3.0 * f2 + 1.0) * a.x + (f3 - 2.0 * f2 + f) * a.y
+            + (3.0 * f2 - 2.0 * f3) * b.x + (f3 - f2) * b.y;
+    return clamp(r, min(a.x, b.x), max(a.x, b.x));
+}
+
+// ChannelDrive.__call__: own, then the common mix, then the gust mix.
+float drive(float row, float offset, float delay, float com, float cw, float gust,
+            float gw) {
+    float n = chan_eval(row, u_time + offset);
+    if (cw > 0.0) n = n * (1.0 - cw) + cw * chan_eval(com, u_time);
+    if (gw > 0.0) n = n * (1.0 - gw) + gw * chan_eval(gust, u_time - delay);
+    return n;
+}
+
+mat3 rot_x(float a) { float c = cos(a), s = sin(a); return mat3(1, 0, 0, 0, c, s, 0, -s, c); }
+mat3 rot_y(float a) { float c = cos(a), s = sin(a); return mat3(c, 0, -s, 0, 1, 0, s, 0, c); }
+mat3 rot_z(float a) { float c = cos(a), s = sin(a); return mat3(c, s, 0, -s, c, 0, 0, 0, 1); }
+
+mat4 rows_to_mat(vec4 r0, vec4 r1, vec4 r2) {
+    return transpose(mat4(r0, r1, r2, vec4(0, 0, 0, 1)));
+}
+
+mat4 struct_pose(float index) {
+    if (index < 0.0) return mat4(1.0);
+    int b = int(index + 0.5);
+    return mat4(texelFetch(u_struct, ivec2(0, b), 0), texelFetch(u_struct, ivec2(1, b), 0),
+                texelFetch(u_struct, ivec2(2, b), 0), texelFetch(u_struct, ivec2(3, b), 0));
+}
+
+// branch_b(t) = parent(t) . rest_b . R_Y(phiY) . R_X(phiX)
+mat4 twig_pose(float parent, vec4 r0, vec4 r1, vec4 r2, vec4 tw, vec4 toff) {
+    float nx = drive(tw.z, toff.x, toff.z, u_twig_common.x, u_twig_cw.x, u_twig_gust.x,
+                     u_twig_gw.x);
+    float ny = drive(tw.w, toff.y, toff.w, u_twig_common.y, u_twig_cw.y, u_twig_gust.y,
+                     u_twig_gw.y);
+    mat4 sway = mat4(rot_y(tw.y * ny) * rot_x(tw.x * nx));
+    return struct_pose(parent) * rows_to_mat(r0, r1, r2) * sway;
+}
+"""
+
+VERTEX = """
+in vec3 in_pos;
+in vec3 in_normal;
+in vec2 in_uv;
+#if defined(GPU_MOTION) && defined(PART_LEAF)
+in vec4 i_att0; in vec4 i_att1; in vec4 i_att2;   // attachment rows (twig frame)
+in vec4 i_amp;     // wx, wy, wr, a
+in vec4 i_disp;    // dx, dy, scale, parent of the twig (-1: world)
+in vec4 i_chan;    // channel rows x, y, r; petiole length
+in vec4 i_off;     // time offsets x, y, r; gust delay
+in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;     // twig rest rows (parent frame)
+in vec4 i_tw;      // twig sway amplitude x, y; channel rows x, y
+in vec4 i_toff;    // twig offsets x, y; gust delays x, y
+#elif defined(GPU_MOTION) && defined(PART_TWIG)
+in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;
+in vec4 i_tw;
+in vec4 i_toff;
+in vec4 i_size;    // base radius, length, top/base ratio, parent
+#else
+in mat4 i_model;
+in vec4 i_size;    // tubes: base radius, length, top/base ratio; leaves: unused
+#endif
+uniform mat4 u_viewproj;
+uniform mat4 u_light_vp;
+uniform int u_is_petiole;
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec4 v_light;
+#ifdef TRANSFORM_FEEDBACK
+out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;
+#endif
+
+mat4 tube_scale(vec4 size) {
+    return mat4(vec4(size.x, 0, 0, 0), vec4(0, size.x, 0, 0), vec4(0, 0, size.y, 0),
+                vec4(0, 0, 0, 1));
+}
+
+void main() {
+    vec3 pos = in_pos;
+#if defined(GPU_MOTION) && defined(PART_LEAF)
+    mat4 twig = twig_pose(i_disp.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff);
+    mat4 base = twig * rows_to_mat(i_att0, i_att1, i_att2);
+    float nx = drive(i_chan.x, i_off.x, i_off.w, u_leaf_common.x, u_leaf_cw.x,
+                     u_leaf_gust.x, u_leaf_gw.x);
+    float ny = drive(i_chan.y, i_off.y, i_off.w, u_leaf_common.y, u_leaf_cw.y,
+                     u_leaf_gust.y, u_leaf_gw.y);
+    float nr = drive(i_chan.z, i_off.z, i_off.w, u_leaf_common.z, u_leaf_cw.z,
+                     u_leaf_gust.z, u_leaf_gw.z);
+    float tx = i_amp.x * nx;
+    float ty = i_amp.y * ny;
+    float tr = i_amp.z * nr + i_amp.w * tx;                       // (13)
+    mat4 local = mat4(rot_y(ty) * rot_x(tx) * rot_z(tr));        // (9), (10)
+    local[3] = vec4(i_disp.x * nx, i_disp.y * ny, 0.0, 1.0);      // (11), (12)
+    float s = i_disp.z;
+    mat4 scale = mat4(vec4(s, 0, 0, 0), vec4(0, s, 0, 0), vec4(0, 0, s, 0), vec4(0, 0, 0, 1));
+    mat4 M;
+    if (u_is_petiole == 1) {
+        // mat_petiole_straight(local, petiole_length * scale)
+        float ell = i_chan.w * s;
+        vec3 end = local[3].xyz + ell * local[2].xyz;
+        float len = length(end);
+        vec3 z = end / len;
+        vec3 x = normalize(local[0].xyz - dot(local[0].xyz, z) * z);
+        vec3 y = cross(z, x);
+        M = base * mat4(vec4(x, 0), vec4(y, 0), vec4(z * (len / ell), 0), vec4(0, 0, 0, 1))
+            * scale;
+    } else {
+        M = base * local * scale;
+    }
+#elif defined(GPU_MOTION) && defined(PART_TWIG)
+    mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff) * tube_scale(i_size);
+    pos.xy *= mix(1.0, i_size.z, clamp(in_pos.z, 0.0, 1.0));
+#else
+    mat4 M = i_model;
+    if (i_size.y > 0.0) {
+        M = M * tube_scale(i_size);
+        pos.xy *= mix(1.0, i_size.z, clamp(in_pos.z, 0.0, 1.0));
+    }
+#endif
+#ifdef TRANSFORM_FEEDBACK
+    tf_c0 = M[0]; tf_c1 = M[1]; tf_c2 = M[2]; tf_c3 = M[3];
+#endif
+    vec4 w = M * vec4(pos, 1.0);
+    v_world = w.xyz;
+    v_normal = transpose(inverse(mat3(M))) * in_normal;
+    v_uv = in_uv;
+    v_light = u_light_vp * w;
+#ifdef SHADOW
+    gl_Position = u_light_vp * w;
+#else
+    gl_Position = u_viewproj * w;
+#endif
+}
+"""
+
+SHADOW_FRAGMENT = """
+in vec2 v_uv;
+uniform sampler2D u_tex;
+uniform int u_part;
+void main() {
+    if (u_part == 0 && texture(u_tex, v_uv).a < 0.5) discard;
+}
+"""
+
+# Lighting in linear RGB, sRGB out. Parts: 0 lamina, 1 petiole, 2 bark, 3 ground.
+LIGHT_GLSL = """
+uniform vec3 u_sun_dir;      // towards the sun
+uniform vec3 u_sun_color;
+uniform vec3 u_sky_zenith;
+uniform vec3 u_sky_horizon;
+uniform vec3 u_ground_color;
+uniform vec3 u_eye;
+uniform sampler2DShadow u_shadow;
+uniform float u_shadow_texel;
+uniform float u_penumbra;    // shadow-map texels
+uniform int u_shadow_on;
+uniform float u_fog_start;
+uniform float u_fog_end;
+
+const vec2 POISSON[12] = vec2[](
+    vec2(-0.326, -0.406), vec2(-0.840, -0.074), vec2(-0.696, 0.457), vec2(-0.203, 0.621),
+    vec2(0.962, -0.195), vec2(0.473, -0.480), vec2(0.519, 0.767), vec2(0.185, -0.893),
+    vec2(0.507, 0.064), vec2(0.896, 0.412), vec2(-0.322, -0.933), vec2(-0.792, -0.598));
+
+float sun_visibility(vec4 light_pos, float radius, float bias) {
+    if (u_shadow_on == 0) return 1.0;
+    vec3 p = light_pos.xyz / light_pos.w * 0.5 + 0.5;
+    if (p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
+    float sum = 0.0;
+    for (int i = 0; i < 12; i++) {
+        sum += texture(u_shadow, vec3(p.xy + POISSON[i] * radius * u_shadow_texel, p.z - bias));
+    }
+    return sum / 12.0;
+}
+
+vec3 sky_color(vec3 dir) {
+    float h = clamp(dir.y, -0.2, 1.0);
+    vec3 c = mix(u_sky_horizon, u_sky_zenith, pow(max(h, 0.0), 0.6));
+    float sun = max(dot(normalize(dir), u_sun_dir), 0.0);
+    c += u_sun_color * (0.10 * pow(sun, 8.0) + 0.6 * pow(sun, 400.0));
+    return c;
+}
+
+vec3 to_srgb(vec3 c) {
+    c = c / (1.0 + 0.15 * c);   // a gentle shoulder, no clipping of the sunlit highlights
+    return pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2));
+}
+
+vec3 apply_fog(vec3 c, vec3 world) {
+    float d = length(world - u_eye);
+    float f = smoothstep(u_fog_start, u_fog_end, d);
+    return mix(c, u_sky_horizon, f);
+}
+"""
+
+FRAGMENT = LIGHT_GLSL + """
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+in vec4 v_light;
+uniform sampler2D u_tex;
+uniform int u_part;
+uniform vec3 u_color;
+out vec4 f_color;
+
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 v = normalize(u_eye - v_world);
+    vec3 L = u_sun_dir;
+    vec3 col;
+    if (u_part == 0) {
+        vec4 tex = texture(u_tex, v_uv);
+        if (tex.a < 0.5) discard;
+        vec3 albedo = pow(tex.rgb, vec3(2.2));
+        bool upper = gl_FrontFacing;
+        if (!upper) {
+            n = -n;
+            // The abaxial side of Cornus walteri is pale, greyish green and matte.
+            albedo = mix(albedo, vec3(0.20, 0.27, 0.13), 0.55) * 1.25;
+        }
+        float ndl = dot(n, L);
+        float vis = sun_visibility(v_light, u_penumbra, 0.0015);
+        float diff = max(ndl, 0.0);
+        // Light through the lamina (a thin leaf transmits yellow-green light).
+        float trans = max(-ndl, 0.0) * (0.35 + 0.65 * pow(max(dot(-v, L), 0.0), 4.0));
+        vec3 trans_col = albedo * vec3(1.5, 1.9, 0.6) * 0.55;
+        vec3 h = normalize(L + v);
+        float spec = (upper ? 0.22 : 0.04) * pow(max(dot(n, h), 0.0), upper ? 48.0 : 12.0)
+                     * step(0.0, ndl);
+        vec3 amb = mix(u_ground_color * 1.5, mix(u_sky_zenith, u_sky_horizon, 0.4),
+                       0.5 + 0.5 * n.y) * 0.6;
+        col = albedo * amb + vis * u_sun_color * (albedo * diff + trans_col * trans + spec);
+    } else {
+        if (!gl_FrontFacing) n = -n;
+        vec3 albedo = u_color;
+        float ndl = max(dot(n, L), 0.0);
+        float vis = sun_visibility(v_light, u_penumbra, 0.002);
+        vec3 amb = mix(u_ground_color * 1.5, mix(u_sky_zenith, u_sky_horizon, 0.4),
+                       0.5 + 0.5 * n.y) * 0.5;
+        vec3 h = normalize(L + v);
+        float spec = 0.06 * pow(max(dot(n, h), 0.0), 24.0) * step(0.0, ndl);
+        col = albedo * amb + vis * u_sun_color * (albedo * ndl + spec);
+    }
+    f_color = vec4(to_srgb(apply_fog(col, v_world)), 1.0);
+}
+"""
+
+SKY_VERTEX = """
+out vec2 v_ndc;
+void main() {
+    vec2 p = vec2(gl_VertexID == 1 ? 3.0 : -1.0, gl_VertexID == 2 ? 3.0 : -1.0);
+    v_ndc = p;
+    gl_Position = vec4(p, 1.0, 1.0);
+}
+"""
+
+SKY_FRAGMENT = LIGHT_GLSL + """
+in vec2 v_ndc;
+uniform mat4 u_inv_viewproj;
+uniform mat4 u_viewproj;
+uniform mat4 u_light_vp;
+uniform float u_ground_y;
+uniform float u_ground_on;
+uniform float u_ground_scale;
+out vec4 f_color;
+
+float hash(vec2 p) { return fract(sin(dot(p, vec2(12.9898, 78.233))) * 43758.5453); }
+float vnoise(vec2 p) {
+    vec2 i = floor(p);
+    vec2 f = fract(p);
+    f = f * f * (3.0 - 2.0 * f);
+    return mix(mix(hash(i), hash(i + vec2(1, 0)), f.x),
+               mix(hash(i + vec2(0, 1)), hash(i + vec2(1, 1)), f.x), f.y);
+}
+
+void main() {
+    vec4 a = u_inv_viewproj * vec4(v_ndc, -1.0, 1.0);
+    vec4 b = u_inv_viewproj * vec4(v_ndc, 1.0, 1.0);
+    vec3 p0 = a.xyz / a.w;
+    vec3 dir = normalize(b.xyz / b.w - p0);
+    vec3 col = sky_color(dir);
+    if (u_ground_on > 0.5 && dir.y < 0.0 && p0.y > u_ground_y) {
+        // The ground plane, ray-cast here so it needs no geometry and no far plane.
+        float t = (u_ground_y - p0.y) / dir.y;
+        vec3 w = p0 + t * dir;
+        vec4 lp = u_light_vp * vec4(w, 1.0);
+        float vis = sun_visibility(lp, u_penumbra * 2.5, 0.001);
+        // Soft, large-scale variation of the ground (smooth value noise, two octaves).
+        vec2 g2 = w.xz / u_ground_scale;
+        float m = 0.8 + 0.25 * vnoise(g2) + 0.12 * vnoise(g2 * 4.7);
+        vec3 albedo = u_ground_color * m * mix(vec3(1.0), vec3(1.25, 1.0, 0.7),
+                                               vnoise(w.xz / u_ground_scale * 0.37 + 7.0));
+        vec3 amb = mix(u_sky_zenith, u_sky_horizon, 0.5) * 0.75;
+        vec3 g = albedo * (amb + vis * u_sun_color * max(u_sun_dir.y, 0.0));
+        col = apply_fog(g, w);
+        vec4 clip = u_viewproj * vec4(w, 1.0);
+        gl_FragDepth = clamp(clip.z / clip.w * 0.5 + 0.5, 0.0, 0.999999);
+    } else {
+        gl_FragDepth = 0.999999;
+    }
+    f_color = vec4(to_srgb(col), 1.0);
+}
+"""
+
+
+def defines(*names: str) -> str:
+    """The ``#version`` line and ``#define`` s to put before a source."""
+    lines = ["#version 330 core"] + [f"#define {n}" for n in names]
+    return "\n".join(lines) + "\n"
