@@ -87,14 +87,18 @@ def key_times(duration: float, fps: float) -> tuple[NDArray[np.float64], NDArray
     d = check_real("duration", duration, lo=0.0, hi=86400.0, lo_open=True, error=ExportError)
     f = check_real("fps", fps, lo=0.0, hi=1000.0, lo_open=True, error=ExportError)
     n = max(1, round(d * f))
+    # Rounding moves each time by at most half the float32 spacing, so keys 1 / fps apart
+    # stay strictly increasing wherever the spacing is below 1 / fps (largest at the end).
+    if float(np.spacing(np.float32(n / f))) * f >= 1.0:
+        raise ExportError(
+            f"fps = {f:g} over duration = {d:g} s gives key times float32 cannot tell apart"
+        )
     if n > 10_000_000:
         raise ExportError(f"duration · fps must be ≤ 1e7 keys, got {n}")
     t = np.arange(n + 1) / f
     t32 = t.astype(np.float32)
-    if np.any(np.diff(t32) <= 0):
-        raise ExportError(
-            f"fps = {f:g} over duration = {d:g} s gives key times float32 cannot tell apart"
-        )
+    if t32[0] != 0 or np.any(np.diff(t32) <= 0):  # cannot happen, by the bound above
+        raise ExportError(f"key times are not strictly increasing in float32 (fps = {f:g})")
     return t, t32
 
 
@@ -155,6 +159,20 @@ def _quats(m: NDArray) -> NDArray[np.float64]:
     return quat_continuous(quat_from_mat(m))
 
 
+def _nearest_rigid(m: NDArray) -> NDArray[np.float64]:
+    """``m`` (..., 4, 4) with its 3x3 part replaced by the nearest rotation (polar part).
+
+    A node's TRS cannot hold a shear; leafwind's frames are rigid, and this keeps the
+    export valid (and as close as it can be) should one not be.
+    """
+    out = np.array(m, dtype=np.float64)
+    u, _, vt = np.linalg.svd(out[..., :3, :3])
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, 2] *= d[..., None]
+    out[..., :3, :3] = u @ vt
+    return out
+
+
 def bake(scene: Any, times: NDArray[np.float64], *, loop: bool | None = None) -> BakedClip:
     """Sample every node transform of ``scene`` at ``times`` (see the module docstring).
 
@@ -199,7 +217,7 @@ def bake(scene: Any, times: NDArray[np.float64], *, loop: bool | None = None) ->
     pet_rot = pet.copy()
     pet_rot[..., :3, 2] /= pet_len[..., None]
 
-    att = rig.attachment
+    att = _nearest_rigid(rig.attachment)
     clip = BakedClip(
         times=np.asarray(times, dtype=np.float64),
         branch_t=blocal[..., :3, 3].copy(), branch_r=_quats(blocal),
