@@ -173,7 +173,7 @@ class Renderer:
                         (("lamina", lam), ("lod", lod), ("petiole", pet), ("tube", tube))}
         self._texture = self._leaf_texture(frame)
         # --- LOD split (static: the camera does not move during a render)
-        self._lod_split()
+        self._lod_split(float(lod_pixels))
         # --- programs
         kinds = ("leaf", "twig", "static") if self.motion == "gpu" else ("static",)
         self._progs: dict[tuple[str, bool], Any] = {}
@@ -245,16 +245,15 @@ class Renderer:
 
         return moderngl
 
-    def _lod_split(self) -> None:
+    def _lod_split(self, threshold: float) -> None:
         n = self.n_leaves
         full = np.ones(n, dtype=bool)
-        self._lod_pixels = 0.0
-        if n > 1:
+        if n > 1 and threshold > 0:
             pos = self.scene.layout.leaf_rest[:, :3, 3]
             dist = np.maximum(self.camera.distance(pos), 1e-6)
             focal = self.size[1] / (2 * math.tan(math.radians(self.camera.fov) / 2))
             px = focal * self.spec.lamina_length * self.leaf_scale / dist
-            full = px >= 14.0
+            full = px >= threshold
         self._full_idx = np.flatnonzero(full)
         self._lod_idx = np.flatnonzero(~full)
         self.stats.full_leaves = int(full.sum())

@@ -1,0 +1,38 @@
+"""One GL context for the render tests; golden images regenerate with
+``LEAFWIND_REGEN_GOLDEN=1`` or ``pytest --regen-golden``."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--regen-golden", action="store_true", help="rewrite golden PNGs")
+
+
+@pytest.fixture(scope="session")
+def regen(request: pytest.FixtureRequest) -> bool:
+    return bool(request.config.getoption("--regen-golden")
+                or os.environ.get("LEAFWIND_REGEN_GOLDEN"))
+
+
+@pytest.fixture(scope="session")
+def gl():
+    from leafwind.errors import RenderError
+    from leafwind.render import create_context
+
+    try:
+        ctx = create_context()
+    except RenderError as exc:
+        pytest.skip(str(exc))
+    yield ctx
+    ctx.release()
+
+
+@pytest.fixture(scope="session")
+def scene():
+    from leafwind.scene import Scene
+
+    return Scene.default()

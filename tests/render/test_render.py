@@ -1,0 +1,128 @@
+"""Renderer: golden images, where the frames change, the leaf's hue, the shadow, parity."""
+
+from __future__ import annotations
+
+import colorsys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from leafwind.render import Camera, Renderer
+
+GOLDEN = Path(__file__).parent / "golden"
+SIZE = (160, 120)
+TIMES = (0.0, 2.5, 7.0)
+# Mean absolute difference allowed (0-255): drivers round differently, not by much.
+TOLERANCE = 2.0
+
+
+@pytest.fixture(scope="module")
+def cpu(gl, scene):
+    return Renderer(scene, size=SIZE, motion="cpu", samples=4, shadow_size=1024, ctx=gl)
+
+
+@pytest.fixture(scope="module")
+def gpu(gl, scene):
+    return Renderer(scene, size=SIZE, motion="gpu", samples=4, shadow_size=1024, ctx=gl)
+
+
+def _leaf_mask(r: Renderer, t: float, *, shadows: bool = True) -> np.ndarray:
+    """Pixels where the plant (leaf, petiole, twig) or, if ``shadows``, its shadow is:
+    those that differ from the bare sky and ground."""
+    saved_vaos, saved_sh = r._vaos, r.shadows
+    r.shadows = saved_sh and shadows
+    try:
+        img = r.render(t).astype(int)
+        r._vaos = []
+        bare = r.render(t).astype(int)
+    finally:
+        r._vaos, r.shadows = saved_vaos, saved_sh
+    return np.abs(img - bare).sum(-1) > 30
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_golden(cpu, regen, tmp_path, t):
+    img = cpu.render(t)
+    path = GOLDEN / f"default_t{t:04.1f}.png"
+    if regen or not path.exists():
+        path.parent.mkdir(exist_ok=True)
+        Image.fromarray(img).save(path)
+        pytest.skip(f"wrote {path}")
+    ref = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    diff = np.abs(img.astype(int) - ref)
+    if diff.mean() > TOLERANCE:
+        out = Path("tests-output") / f"diff_{path.stem}.png"
+        out.parent.mkdir(exist_ok=True)
+        Image.fromarray(np.clip(diff * 4, 0, 255).astype(np.uint8)).save(out)
+        Image.fromarray(img).save(out.with_name(f"got_{path.stem}.png"))
+        pytest.fail(f"{path.name}: mean difference {diff.mean():.2f} > {TOLERANCE}; "
+                    f"diff image in {out}")
+
+
+def test_gpu_matches_cpu_image(cpu, gpu):
+    a = cpu.render(2.5).astype(int)
+    b = gpu.render(2.5).astype(int)
+    assert np.abs(a - b).mean() < 0.5
+
+
+def test_frames_change_only_where_the_leaf_and_its_shadow_are(cpu):
+    a = cpu.render(0.0).astype(int)
+    b = cpu.render(1.5).astype(int)
+    changed = np.abs(a - b).sum(-1) > 24
+    assert changed.sum() > 20
+    leaf = _leaf_mask(cpu, 0.0) | _leaf_mask(cpu, 1.5)
+    # The union of the leaf's (and its shadow's) two silhouettes, grown by two pixels.
+    grown = leaf.copy()
+    for ax in (0, 1):
+        for s in (-2, -1, 1, 2):
+            grown |= np.roll(leaf, s, axis=ax)
+    outside = changed & ~grown
+    assert outside.sum() == 0
+    assert changed.sum() < 0.25 * changed.size
+
+
+def test_leaf_pixels_are_green(cpu):
+    img = cpu.render(2.5)
+    mask = _leaf_mask(cpu, 2.5, shadows=False)
+    assert mask.sum() > 30
+    hues = np.array([colorsys.rgb_to_hsv(*(img[y, x] / 255.0))[0]
+                     for y, x in zip(*np.nonzero(mask), strict=True)])
+    green = (hues > 60 / 360) & (hues < 170 / 360)
+    assert green.mean() > 0.8
+
+
+def test_shadow_falls_on_the_ground(gl, scene):
+    # Look straight down on the leaf: the only thing a shadow can darken is the ground.
+    cam = Camera(eye=(0.08, 0.9, 0.02), target=(0.08, 0.0, 0.0), up=(0.0, 0.0, -1.0), fov=30)
+    on = Renderer(scene, size=SIZE, ctx=gl, camera=cam, samples=0, shadow_size=1024)
+    off = Renderer(scene, size=SIZE, ctx=gl, camera=cam, samples=0, shadow_size=1024,
+                   shadows=False)
+    a = on.render(1.0).astype(int).sum(-1)
+    b = off.render(1.0).astype(int).sum(-1)
+    darker = (b - a) > 20
+    leaf = _leaf_mask(on, 1.0, shadows=False)
+    assert (darker & ~leaf).sum() > 50, "no shadow on the ground"
+    assert (a <= b + 3).all(), "a shadow never brightens"
+
+
+@pytest.mark.parametrize("layout", [None, {"kind": "canopy", "count": 200}])
+def test_gpu_poses_match_cpu(gl, scene, layout):
+    sc = scene if layout is None else scene.with_(layout=layout)
+    r = Renderer(sc, size=(32, 32), motion="gpu", ctx=gl, samples=0, shadow_size=256)
+    assert r.motion == "gpu"
+    s = np.asarray(sc.leaf_scale)
+    for t in (0.0, 3.3, 9.97):
+        got = r.gpu_lamina_matrices(t)
+        ref = sc.rig.poses(np.array([t])).world[:, 0].copy()
+        ref[:, :3, :3] *= s[:, None, None]
+        assert np.abs(got - ref).max() < 1e-4
+
+
+def test_lod_uses_cheap_lamina_far_away(gl, scene):
+    sc = scene.with_(layout={"kind": "canopy", "count": 300})
+    r = Renderer(sc, size=(64, 48), ctx=gl, samples=0, shadow_size=256)
+    assert r.stats.lod_leaves > 0
+    near = Renderer(sc, size=(64, 48), ctx=gl, samples=0, shadow_size=256, lod_pixels=0)
+    assert near.triangles_per_frame > r.triangles_per_frame

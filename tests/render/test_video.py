@@ -1,0 +1,97 @@
+"""The render job's files: mp4 decodes right, killed renders leave nothing, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import imageio
+import numpy as np
+import pytest
+
+from leafwind.cli import main
+from leafwind.export.video import open_sink
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_mp4_decodes_with_size_count_duration(tmp_path, gl):
+    out = tmp_path / "a.mp4"
+    assert main(["render", "-o", str(out), "--duration", "1", "--fps", "12",
+                 "--size", "96x64", "--quality", "draft"]) == 0
+    r = imageio.get_reader(out)
+    meta = r.get_meta_data()
+    assert tuple(meta["size"]) == (96, 64)
+    assert meta["fps"] == pytest.approx(12)
+    assert r.count_frames() == 12
+    assert meta["duration"] == pytest.approx(1.0, abs=0.1)
+    frame = r.get_data(0)
+    assert frame.shape == (64, 96, 3) and frame.std() > 3
+
+
+def test_gif_and_frames(tmp_path, gl):
+    gif = tmp_path / "a.gif"
+    assert main(["render", "-o", str(gif), "--duration", "0.25", "--fps", "8",
+                 "--size", "64x48", "--quality", "draft"]) == 0
+    assert gif.read_bytes()[:3] == b"GIF"
+    folder = tmp_path / "frames"
+    assert main(["render", "-o", str(folder) + "/", "--duration", "0.25", "--fps", "8",
+                 "--size", "64x48", "--quality", "draft"]) == 0
+    assert sorted(p.name for p in folder.iterdir()) == [f"frame_{i:05d}.png" for i in range(2)]
+
+
+@pytest.mark.parametrize("args", [
+    ["--size", "12x9"], ["--size", "big"], ["--duration", "-1"], ["--quality", "ultra"],
+    ["--motion", "magic"], ["-o", "x.avi"], ["no-such-scene.toml"],
+])
+def test_bad_input_one_line_exit_1_nothing_written(tmp_path, capsys, args, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["render", *args]
+    if "-o" not in args:
+        argv += ["-o", "out.mp4"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("leafwind: error:") and "\n" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sink_failure_keeps_old_file(tmp_path):
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    with pytest.raises(RuntimeError), open_sink(out, (32, 32), 10) as sink:
+        sink.write(np.zeros((32, 32, 3), np.uint8))
+        raise RuntimeError("boom")
+    assert out.read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+
+
+def test_killed_render_leaves_no_file_and_keeps_old(tmp_path, gl):
+    out = tmp_path / "k.mp4"
+    out.write_bytes(b"previous")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "leafwind", "render", "-o", str(out), "--duration", "60",
+         "--size", "160x120", "--quality", "draft"],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # Wait until the temporary file exists (rendering has started), then interrupt.
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(p.name.startswith(".k.mp4")
+                                             for p in tmp_path.iterdir()):
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0
+    assert out.read_bytes() == b"previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k.mp4"]
+
+
+def test_import_leafwind_does_not_import_moderngl():
+    code = ("import sys, leafwind, leafwind.cli, leafwind.export.video; "
+            "assert 'moderngl' not in sys.modules, 'moderngl imported'; "
+            "assert 'imageio_ffmpeg' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
