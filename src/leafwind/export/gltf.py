@@ -453,9 +453,12 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
                 target=gl.AnimationChannelTarget(node=first + int(c), path=path)))
     if anim.channels:
         doc.animations = [anim]
-    doc.extras = {"leafwind": {"duration": float(times[-1]), "fps": float(fps),
-                               "seed": int(scene.config.seed), "keys": int(times.size),
-                               "loop": clip.loop, "tolerance": tolerance}}
+    info: dict[str, Any] = {"duration": float(times[-1]), "fps": float(fps),
+                            "seed": int(scene.config.seed), "keys": int(times.size),
+                            "loop": clip.loop}
+    if tolerance is not None:
+        info["tolerance"] = tolerance
+    doc.extras = {"leafwind": info}
     return p
 
 

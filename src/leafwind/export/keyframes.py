@@ -54,8 +54,7 @@ def quat_slerp(q0: ArrayLike, q1: ArrayLike, u: ArrayLike) -> NDArray[np.float64
     a = np.asarray(q0, dtype=np.float64)
     b = np.asarray(q1, dtype=np.float64)
     t = np.asarray(u, dtype=np.float64)[..., None]
-    d = np.clip(np.sum(a * b, axis=-1, keepdims=True), -1.0, 1.0)
-    theta = np.arccos(d)
+    theta = _half_angle(a, b)[..., None]
     s = np.sin(theta)
     small = s < 1e-9
     safe = np.where(small, 1.0, s)
@@ -65,10 +64,18 @@ def quat_slerp(q0: ArrayLike, q1: ArrayLike, u: ArrayLike) -> NDArray[np.float64
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
+def _half_angle(a: NDArray, b: NDArray) -> NDArray:
+    # The angle between unit 4-vectors, as 2·atan2(|a − b|, |a + b|): accurate near 0,
+    # where arccos of the dot product loses half the digits.
+    return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+
+
 def quat_angle(q0: ArrayLike, q1: ArrayLike) -> NDArray[np.float64]:
     """Angle of the rotation between unit quaternions (either sign), radians."""
-    d = np.abs(np.sum(np.asarray(q0) * np.asarray(q1), axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    a = np.asarray(q0, dtype=np.float64)
+    b = np.asarray(q1, dtype=np.float64)
+    sign = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return 2.0 * _half_angle(a, sign * b)
 
 
 def sample_linear(times: ArrayLike, values: ArrayLike, t: ArrayLike, *,
