@@ -1,0 +1,86 @@
+"""Render benchmarks: CPU time per frame with GPU motion vs leaf count, animated vs static,
+and the render job's wall time vs render-only and encode-only (same run, ratios)."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _scene(n: int):
+    from leafwind.scene import Scene
+
+    sc = Scene.default()
+    return sc if n == 1 else sc.with_(layout={"kind": "canopy", "count": n})
+
+
+def _cpu_per_frame(r, frames: int) -> float:
+    """CPU seconds the Python side spends per frame (submit + readback wait excluded)."""
+    r.render(0.0)
+    cpu = 0.0
+    for i in range(frames):
+        a = time.process_time()
+        r._update(i / 30)
+        cpu += time.process_time() - a
+        r.render_to_fbo(i / 30)
+        r.ctx.finish()
+    return cpu / frames
+
+
+def _fps(r, frames: int, *, static: bool) -> float:
+    r.render(0.0)
+    a = time.perf_counter()
+    for i in range(frames):
+        r.render(0.0 if static else i / 30)
+    return frames / (time.perf_counter() - a)
+
+
+def run(quick: bool = False) -> list[dict]:
+    from leafwind.export.video import open_sink
+    from leafwind.render import Renderer, create_context
+    from leafwind.render.job import render_video
+
+    ctx = create_context()
+    rows: list[dict] = []
+    frames = 5 if quick else 15
+    size = (320, 180)
+    base = None
+    for n in (1_000, 10_000, 100_000):
+        r = Renderer(_scene(n), size=size, samples=0, shadow_size=1024, ctx=ctx)
+        cpu = _cpu_per_frame(r, frames)
+        base = cpu if base is None else base
+        rows.append({"bench": "cpu_per_frame_gpu_motion", "leaves": n,
+                     "cpu_ms": 1e3 * cpu, "ratio_vs_1k": cpu / base,
+                     "lod_leaves": r.stats.lod_leaves, "triangles": r.triangles_per_frame})
+    r = Renderer(_scene(10_000), size=size, samples=0, shadow_size=1024, ctx=ctx)
+    anim = _fps(r, frames, static=False)
+    stat = _fps(r, frames, static=True)
+    rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
+                 "fps_static": stat, "ratio": anim / stat})
+    # The job: wall time vs render-only and encode-only, 1280x720 default scene.
+    sc = _scene(1)
+    dur = 1.0 if quick else 3.0
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "b.mp4"
+        a = time.perf_counter()
+        res = render_video(sc, out, duration=dur, size=(1280, 720))
+        wall = time.perf_counter() - a
+        r = Renderer(sc, size=(1280, 720), ctx=ctx)
+        n = res.frames
+        a = time.perf_counter()
+        imgs = [r.render(i / 30) for i in range(min(n, 30))]
+        render_only = (time.perf_counter() - a) * n / len(imgs)
+        a = time.perf_counter()
+        with open_sink(Path(d) / "e.mp4", (1280, 720), 30) as sink:
+            for i in range(n):
+                sink.write(imgs[i % len(imgs)])
+        encode_only = time.perf_counter() - a
+    rows.append({"bench": "demo_job", "frames": n, "wall_s": wall, "render_only_s": render_only,
+                 "encode_only_s": encode_only,
+                 "wall_vs_max": wall / max(render_only, encode_only)})
+    ctx.release()
+    return [{k: (float(v) if isinstance(v, np.floating) else v) for k, v in r.items()}
+            for r in rows]
