@@ -267,3 +267,12 @@ def test_same_seed_same_bytes():
     a = gltf_bytes(SCENES["twig"](), texture_resolution=64)
     b = gltf_bytes(SCENES["twig"](), texture_resolution=64)
     assert a == b
+
+
+def test_own_json_writer_matches_pygltflib():
+    from leafwind.export.gltf import scene_packer
+    from leafwind.export.gltf_pack import _plain
+
+    p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=1e-3)
+    doc, _, _ = p._finish(embed=True, stem="")
+    assert _plain(doc) == json.loads(doc.gltf_to_json())

@@ -437,10 +437,14 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
             keep = reduce_keys(times, values[moving], tol_arr[moving], rotation=is_rot)
         for j, c in enumerate(moving):
             v = values[c]
-            if keep is None:
+            # Reduced keys need their own time accessor (about 150 bytes of JSON and 4 per
+            # key): keep every key where that costs more than the dropped values save.
+            k = None if keep is None else keep[j]
+            if k is not None and k.size * (v.shape[1] + 1) * 4 + 150 >= times.size * v.shape[1] * 4:
+                k = None
+            if k is None:
                 inp = p.add_accessor(t32, minmax=True, dedupe=True)
             else:
-                k = keep[j]
                 v = v[k]
                 if is_rot:  # kept neighbours must stay continuous in sign
                     v = quat_continuous(v)

@@ -14,6 +14,7 @@ animation) builds on :class:`GltfPacker`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import struct
 from typing import Any
@@ -46,6 +47,37 @@ _CHUNK_BIN = 0x004E4942
 
 def _pad(n: int, align: int = 4) -> int:
     return (-n) % align
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _plain(obj: Any) -> Any:
+    """pygltflib objects → JSON-ready dicts and lists, dropping None, [] and {}."""
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif dataclasses.is_dataclass(obj):
+        names = _FIELDS.get(type(obj))
+        if names is None:
+            names = _FIELDS[type(obj)] = tuple(f.name for f in dataclasses.fields(obj))
+        items = ((k, getattr(obj, k)) for k in names)
+    elif isinstance(obj, np.generic):
+        return obj.item()
+    elif hasattr(obj, "__dict__"):  # pygltflib.Attributes: a plain class with custom keys
+        items = vars(obj).items()
+    else:
+        return obj
+    out = {}
+    for k, v in items:
+        if v is None or (isinstance(v, list | dict) and not v):
+            continue
+        v = _plain(v)
+        if isinstance(v, list | dict) and not v:
+            continue
+        out[k] = v
+    return out
 
 
 class GltfPacker:
@@ -164,7 +196,11 @@ class GltfPacker:
 
     # ------------------------------------------------------------------ output
     def _finish(self, *, embed: bool, stem: str) -> tuple[gl.GLTF2, bytes, dict[str, bytes]]:
-        doc = copy.deepcopy(self.doc)
+        # A shallow copy with fresh lists of what is changed here: the packer's own
+        # document stays as it was, so glb() and gltf_files() can both be called.
+        doc = copy.copy(self.doc)
+        doc.bufferViews = list(self.doc.bufferViews)
+        doc.images = [copy.copy(im) for im in self.doc.images]
         blobs = list(self._blobs)
         size = self._size
         files: dict[str, bytes] = {}
@@ -195,10 +231,11 @@ class GltfPacker:
 
     @staticmethod
     def _json(doc: gl.GLTF2) -> bytes:
-        text = doc.gltf_to_json(separators=(",", ":"), indent=None)
-        # Round-trip through json to fail here, not in a viewer, on anything non-standard.
-        return json.dumps(json.loads(text), separators=(",", ":"),
-                          allow_nan=False).encode("utf-8")
+        # pygltflib's own to_json walks every object through dataclasses_json, about
+        # 1 s per 10^5 objects; this walk writes the same JSON (None and empty entries
+        # left out) several times faster.
+        return json.dumps(_plain(doc), separators=(",", ":"), allow_nan=False,
+                          ensure_ascii=False).encode("utf-8")
 
     def glb(self) -> bytes:
         """The whole document as one binary glTF (``.glb``)."""
