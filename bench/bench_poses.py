@@ -1,8 +1,13 @@
 """Pose update: ns per leaf per frame, as a ratio to ``np.copyto`` of the same output.
 
-Rows: the leaves' local motion (eqs. (9)-(13) + the local transform) and the full world
-pose (branch sway · attachment · local), for a procedural canopy of n leaves, over a block
-of frames sized so that the output stays near 64 MB. Target: local ≤ 5× the write.
+Rows, for a procedural canopy of n leaves over a block of frames (output ≤ ~64 MB):
+
+- ``poses_update``: the pose update proper, ``Rig.world(times, out=buf)``: every leaf's
+  world transform (branch sway · attachment · local, branches included) written into a
+  reused (n, T, 4, 4) float64 buffer: the same array ``np.copyto`` writes. Target ≤ 5×.
+- ``poses_update_f32trig``: the same with float32 sin/cos (~1e-7).
+- ``poses_local`` / ``poses_world``: ``LeafSet.evaluate`` and ``Rig.poses`` (everything the
+  poses.npz contract holds: noise, angles, displacements, local, base, world), for reference.
 """
 
 from __future__ import annotations
@@ -26,9 +31,12 @@ def run(quick: bool = False) -> list[dict]:
             "write": lambda out=out, src=src: np.copyto(out, src),
             "local": lambda rig=rig, times=times: rig.leaves.evaluate(times),
             "world": lambda rig=rig, times=times: rig.poses(times),
+            "update": lambda rig=rig, times=times, out=out: rig.world(times, out=out),
+            "update_f32trig": lambda rig=rig, times=times, out=out: rig.world(
+                times, out=out, trig="single"),
         }
         best = interleaved_min(fns, repeats=2 if quick or n >= 1_000_000 else 4)
-        for name in ("local", "world"):
+        for name in ("update", "update_f32trig", "local", "world"):
             rows.append({
                 "name": f"poses_{name}", "n": n, "frames": frames,
                 "ns_per_leaf_frame": best[name] / (n * frames) * 1e9,

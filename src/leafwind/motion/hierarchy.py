@@ -179,6 +179,21 @@ class Rig:
         """The leaves' local motion alone (equations (9)-(13))."""
         return self.leaves.evaluate(times)
 
+    def world(self, times: ArrayLike, *, out: NDArray | None = None,
+              trig: str = "double") -> NDArray[np.float64]:
+        """Only the leaves' world transforms ``(L, T, 4, 4)``: the per-frame pose update.
+
+        The same numbers as ``self.poses(times).world`` to float rounding (``trig="single"``:
+        float32 sin/cos, ~1e-7), computed by :class:`~leafwind.motion.engine.WorldPoseEngine`
+        in cache-sized chunks; pass ``out`` to reuse one buffer frame after frame.
+        """
+        from leafwind.motion.engine import WorldPoseEngine
+
+        engines = self.__dict__.setdefault("_engines", {})
+        if trig not in engines:
+            engines[trig] = WorldPoseEngine(self, trig=trig)
+        return engines[trig].world(times, out=out)
+
     def poses(self, times: ArrayLike) -> Poses:
         """Every transform at ``times`` (T,): see :class:`Poses`."""
         m = self.leaves.evaluate(times)

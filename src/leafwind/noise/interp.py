@@ -15,7 +15,7 @@ import numpy as np
 
 from leafwind.errors import NoiseError
 
-__all__ = ["loop_interp", "loop_slopes"]
+__all__ = ["loop_cubic_coeffs", "loop_interp", "loop_slopes"]
 
 
 def loop_slopes(table: Any) -> np.ndarray:
@@ -108,3 +108,37 @@ def loop_interp(
         out[...] = res
         return out
     return res
+
+
+def loop_cubic_coeffs(table: Any, *, slopes: np.ndarray | None = None) -> np.ndarray:
+    """Power-basis coefficients of :func:`loop_interp`'s cubic on every segment.
+
+    Segment ``k`` (between samples ``k`` and ``k + 1``, wrapping) evaluates at fraction
+    ``f`` in [0, 1) as ``c0 + f·(c1 + f·(c2 + f·c3))``: the same monotone Hermite cubic
+    as :func:`loop_interp`, up to float rounding (and without its ulp-level clip to the
+    bounding samples). Precompute once per table; each read is then one gather and a
+    Horner polynomial.
+
+    Parameters
+    ----------
+    table : array_like of shape (..., S)
+    slopes : ndarray of shape (..., S), optional
+        Precomputed :func:`loop_slopes`.
+
+    Returns
+    -------
+    ndarray of shape (..., S, 4)
+        ``(c0, c1, c2, c3)`` per segment.
+    """
+    y = np.asarray(table, dtype=np.float64)
+    if y.ndim == 0 or y.shape[-1] < 2:
+        raise NoiseError(f"table must have at least 2 samples along its last axis, got {y.shape}")
+    m0 = loop_slopes(y) if slopes is None else np.asarray(slopes, dtype=np.float64)
+    m1 = np.roll(m0, -1, axis=-1)
+    delta = np.roll(y, -1, axis=-1) - y
+    out = np.empty((*y.shape, 4))
+    out[..., 0] = y
+    out[..., 1] = m0
+    out[..., 2] = 3.0 * delta - 2.0 * m0 - m1
+    out[..., 3] = m0 + m1 - 2.0 * delta
+    return out

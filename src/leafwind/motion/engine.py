@@ -1,0 +1,341 @@
+"""The fast pose path: noise reads as one gather + Horner, matrices entry by entry, in chunks.
+
+Everything here computes exactly what :class:`~leafwind.motion.leaf.ChannelDrive`,
+:meth:`~leafwind.motion.leaf.LeafSet.evaluate` and :meth:`~leafwind.motion.hierarchy.Rig.poses`
+define, up to float rounding:
+
+- each noise channel's monotone cubic is precomputed once as per-segment power-basis
+  coefficients (:func:`leafwind.noise.interp.loop_cubic_coeffs`), with the drive's mixing
+  weights folded in, so a read is ``floor`` + one gather per coefficient + Horner; no
+  offset or delay is rounded to a grid (the interpolation stays exact);
+- leaves are processed in cache-sized chunks of (leaves × frames) elements with every
+  intermediate computed by numpy ufuncs (no Python loop per leaf or per frame), writing
+  the result straight into the caller's output;
+- the world rotation is ``branch(t) · (attachment · R_Y · R_X · R_Z)``, with the three
+  axis rotations applied to the attachment's columns (6 entries each) instead of
+  building the local matrix and multiplying.
+
+``trig="single"`` evaluates sin/cos in float32 (about 6e-8 absolute error, so the
+transforms are rigid to ~1e-7); ``"double"`` (the default) keeps float64 throughout.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from leafwind.errors import MotionError
+
+__all__ = ["DriveReader", "WorldPoseEngine", "branch_entries", "compose34"]
+
+_CHUNK = 8192  # elements (leaves × frames) per chunk: the temporaries stay in L2
+
+
+def _channel_rate(ch: Any) -> float:
+    return ch.table.shape[-1] / ch.period
+
+
+class _Read:
+    """``weight · channel_index[i](t + offset[i])`` for every leaf ``i``, as cubic gathers."""
+
+    def __init__(self, channels: tuple, index: NDArray, offset: NDArray, weight: float) -> None:
+        from leafwind.noise.interp import loop_cubic_coeffs
+
+        sizes = np.array([ch.table.shape[-1] for ch in channels], dtype=np.int64)
+        rates = np.array([_channel_rate(ch) for ch in channels])
+        phases = np.array([float(ch.phase) for ch in channels])
+        coef = np.concatenate([loop_cubic_coeffs(ch.table) for ch in channels]) * weight
+        self.c = [np.ascontiguousarray(coef[:, k]) for k in range(4)]
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        self.uniform = bool(np.all(sizes == sizes[0]) and np.all(rates == rates[0]))
+        self.rate = float(rates[0])
+        self.rate_i = rates[index]
+        self.off = (offset + phases[index]) * self.rate_i  # per-leaf offset, in samples
+        self.base = starts[index]
+        self.pow2 = bool(np.all(sizes & (sizes - 1) == 0))
+        self.size = int(sizes[0])
+        self.size_i = sizes[index]
+
+    def add(self, sl: slice, t: NDArray, acc: NDArray | None) -> NDArray:
+        """Add this read for leaves ``sl`` at times ``t`` into ``acc`` (T, C), or return it."""
+        if self.uniform:
+            u = self.off[None, sl] + (t * self.rate)[:, None]
+        else:
+            u = t[:, None] * self.rate_i[None, sl]
+            u += self.off[None, sl]
+        fl = np.floor(u)
+        np.subtract(u, fl, out=u)  # u is now the fraction in [0, 1)
+        ii = fl.astype(np.int64)
+        if self.uniform and self.pow2:
+            ii &= self.size - 1
+        elif self.pow2:
+            ii &= (self.size_i[sl] - 1)[None, :]
+        else:
+            np.mod(ii, self.size_i[None, sl], out=ii)
+        ii += self.base[None, sl]
+        v = np.take(self.c[3], ii)
+        v *= u
+        tmp = np.take(self.c[2], ii, out=fl)
+        v += tmp
+        v *= u
+        v += np.take(self.c[1], ii, out=fl)
+        v *= u
+        v += np.take(self.c[0], ii, out=fl)
+        if acc is None:
+            return v
+        acc += v
+        return acc
+
+
+class DriveReader:
+    """A :class:`~leafwind.motion.leaf.ChannelDrive` compiled to cubic gathers.
+
+    ``N = (1 − g)(1 − s)·own + g·gust + (1 − g)·s·common``: the drive's convex mix with the
+    weights folded into each read's coefficients.
+    """
+
+    def __init__(self, drive: Any) -> None:
+        g, s = drive.gust_weight, drive.common_weight
+        n = len(drive)
+        self.reads = []
+        w_own = (1.0 - g) * (1.0 - s)
+        if w_own > 0.0:
+            self.reads.append(_Read(drive.bank, drive.index, drive.offset, w_own))
+        if g > 0.0:
+            self.reads.append(_Read((drive.gust,), np.zeros(n, dtype=np.intp),
+                                    -drive.delay, g))
+        self.common = drive.common if s > 0.0 else None
+        self.w_common = (1.0 - g) * s
+        if not self.reads:  # s = 1 with no gust: the common channel alone
+            self.reads.append(_Read((drive.common,), np.zeros(n, dtype=np.intp),
+                                    np.zeros(n), 0.0))
+
+    def common_values(self, t: NDArray) -> NDArray | None:
+        """The undelayed common term at ``t`` (T,), weighted; None when there is none."""
+        if self.common is None:
+            return None
+        from leafwind.noise.interp import loop_interp
+
+        ch = self.common
+        u = (t + ch.phase) * _channel_rate(ch)
+        return self.w_common * loop_interp(ch.table, u)
+
+    def eval(self, sl: slice, t: NDArray, common: NDArray | None) -> NDArray:
+        """Noise of leaves ``sl`` at ``t``: ``(T, C)`` (leaves innermost: long inner loops)."""
+        acc = None
+        for r in self.reads:
+            acc = r.add(sl, t, acc)
+        if common is not None:
+            acc += common[:, None]
+        return acc
+
+
+def _chunks(n: int, t: int, chunk: int) -> list[tuple[slice, slice]]:
+    # A chunk covers whole frames of a run of leaves, so that its part of the output
+    # ((L, T, 4, 4), leaf-major) is one contiguous block that stays in cache while its
+    # 12 entries are written; temporaries are (T, C), leaves innermost.
+    per = max(1, chunk // max(t, 1))
+    fstep = t if per > 1 or t <= chunk else chunk
+    return [(slice(a, min(a + per, n)), slice(f, min(f + fstep, t)))
+            for a in range(0, n, per) for f in range(0, t, fstep)]
+
+
+def compose34(b: list, m: list, out: list | None = None) -> list:
+    """``b · m`` for 3×4 rigid transforms stored as 12 row-major arrays (rows 0-2).
+
+    ``out`` may give 12 arrays (views into an output) to write into.
+    """
+    res = [None] * 12 if out is None else out
+    for r in range(3):
+        b0, b1, b2 = b[4 * r], b[4 * r + 1], b[4 * r + 2]
+        for c in range(4):
+            o = np.multiply(b0, m[c], out=None if out is None else out[4 * r + c])
+            o += b1 * m[4 + c]
+            o += b2 * m[8 + c]
+            if c == 3:
+                o += b[4 * r + 3]
+            res[4 * r + c] = o
+    return res
+
+
+def _rot_right(m: list, i: int, j: int, c: NDArray, s: NDArray) -> None:
+    """``m ← m · R`` where R rotates in the (i, j) plane (+i towards +j): columns i, j mix.
+
+    ``m`` is a row-major list of 9 arrays (a 3×3 matrix of arrays); updated in place.
+    """
+    for r in range(3):
+        a, b = m[3 * r + i], m[3 * r + j]
+        new_a = a * c
+        new_a += b * s
+        new_b = b * c
+        new_b -= a * s
+        m[3 * r + i], m[3 * r + j] = new_a, new_b
+
+
+class WorldPoseEngine:
+    """World poses of a rig's leaves, ``world(t) = branch(t) · attachment · local(t)``.
+
+    Built once per rig (it compiles the noise drives and lays the attachments out by
+    entry); :meth:`world` then fills an ``(L, T, 4, 4)`` float64 array, reusable across
+    frames via ``out=``. The same numbers as ``rig.poses(times).world`` to float rounding
+    (``trig="double"``) or to ~1e-7 (``trig="single"``).
+
+    Parameters
+    ----------
+    rig : Rig
+    trig : {"double", "single"}
+        Precision of sin/cos.
+    threads : int, optional
+        Worker threads over chunks (numpy releases the GIL in its loops). Default: the
+        number of CPUs, at most 8.
+    chunk : int
+        Elements (leaves × frames) per chunk.
+    """
+
+    def __init__(self, rig: Any, *, trig: str = "double", threads: int | None = None,
+                 chunk: int = _CHUNK) -> None:
+        if trig not in ("double", "single"):
+            raise MotionError(f"trig must be 'double' or 'single', got {trig!r}")
+        self.rig = rig
+        lv = rig.leaves
+        self.n = lv.n
+        self.trig = trig
+        self.chunk = int(chunk)
+        self.threads = max(1, min(8, os.cpu_count() or 1) if threads is None else int(threads))
+        self.readers = [DriveReader(d) for d in lv.drives]
+        self.wx, self.wy, self.wr, self.dx, self.dy, self.a = (
+            lv.wx, lv.wy, lv.wr, lv.dx, lv.dy, lv.a)
+        att = np.asarray(rig.attachment, dtype=np.float64)
+        self.att = np.ascontiguousarray(att[:, :3, :].reshape(-1, 12).T)  # (12, L)
+        self.branch_index = rig.branch_index
+
+    def world(self, times: ArrayLike, *, out: NDArray | None = None,
+              branch: NDArray | None = None) -> NDArray[np.float64]:
+        """World transforms ``(L, T, 4, 4)`` of every leaf at ``times`` (T,).
+
+        ``branch`` may pass precomputed ``rig.branches.poses(times)``.
+        """
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise MotionError(f"times must be a finite 1-D array, got shape {t.shape}")
+        shape = (self.n, t.size, 4, 4)
+        if out is None:
+            out = np.empty(shape)
+        elif out.shape != shape or out.dtype != np.float64:
+            raise MotionError(f"out must be float64 of shape {shape}, got {out.dtype} {out.shape}")
+        if branch is None:
+            bc = branch_entries(self.rig.branches, t, single=self.trig == "single")
+        else:
+            nb = branch.shape[0]
+            bc = np.ascontiguousarray(
+                np.moveaxis(branch[:, :, :3, :].reshape(nb, t.size, 12), (2, 1), (0, 1)))
+        commons = [r.common_values(t) for r in self.readers]
+        out[..., 3, :3] = 0.0
+        out[..., 3, 3] = 1.0
+        jobs = _chunks(self.n, t.size, self.chunk)
+
+        def work(job: tuple[slice, slice]) -> None:
+            sl, fs = job
+            cm = [None if c is None else c[fs] for c in commons]
+            self._chunk(sl, t[fs], bc[:, fs], cm, out[sl, fs])
+
+        if self.threads > 1 and len(jobs) > 1:
+            with ThreadPoolExecutor(self.threads) as pool:
+                list(pool.map(work, jobs))
+        else:
+            for job in jobs:
+                work(job)
+        return out
+
+    def _chunk(self, sl: slice, t: NDArray, bc: NDArray, commons: list, out: NDArray) -> None:
+        # Every temporary is (T, C): frames outer, leaves inner.
+        nx, ny, nr = (r.eval(sl, t, c) for r, c in zip(self.readers, commons, strict=True))
+        thx = self.wx[None, sl] * nx                          # (9)
+        thy = self.wy[None, sl] * ny                          # (10)
+        thr = self.wr[None, sl] * nr
+        thr += self.a[None, sl] * thx                         # (13)
+        sxd = np.multiply(self.dx[None, sl], nx, out=nx)      # (11)
+        syd = np.multiply(self.dy[None, sl], ny, out=ny)      # (12)
+        trig = [_trig(th, self.trig == "single") for th in (thy, thx, thr)]
+        a = self.att[:, None, sl]  # (12, 1, C): attachment rows r0 (0-3), r1 (4-7), r2 (8-11)
+        # attachment · T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR): R_Y mixes columns z, x
+        # (+z towards +x); R_X mixes y, z; R_Z mixes x, y.
+        cy, sy = trig[0]
+        m: list = [None] * 9
+        for r in range(3):
+            ax, az = a[4 * r], a[4 * r + 2]
+            m[3 * r + 2] = az * cy
+            m[3 * r + 2] += ax * sy
+            m[3 * r] = ax * cy
+            m[3 * r] -= az * sy
+            m[3 * r + 1] = a[4 * r + 1]
+        _rot_right(m, 1, 2, *trig[1])
+        _rot_right(m, 0, 1, *trig[2])
+        loc = []
+        for r in range(3):
+            v = a[4 * r] * sxd
+            v += a[4 * r + 1] * syd
+            v += a[4 * r + 3]
+            loc += [m[3 * r], m[3 * r + 1], m[3 * r + 2], v]
+        # branch(t) · (...): the branch entries gathered for these leaves, composed into
+        # contiguous temporaries, then copied into the output block in one pass.
+        b = np.take(bc, self.branch_index[sl], axis=2)  # (12, T, C)
+        tmp = np.empty((12, *cy.shape))
+        compose34(list(b), loc, list(tmp))
+        np.copyto(out[:, :, :3, :], tmp.reshape(3, 4, *cy.shape).transpose(3, 2, 0, 1))
+
+
+def _trig(th: NDArray, single: bool) -> tuple[NDArray, NDArray]:
+    if single:
+        f = th.astype(np.float32)
+        return np.cos(f).astype(np.float64), np.sin(f).astype(np.float64)
+    return np.cos(th), np.sin(th)
+
+
+def branch_entries(branches: Any, times: NDArray, *, single: bool = False) -> NDArray:
+    """World transforms of every branch as ``(12, T, B)`` row-major 3×4 entries.
+
+    The same numbers as :meth:`BranchSet.poses` (to float rounding), computed entry by
+    entry: sway ``R_Y(φY) · R_X(φX)`` applied to each rest frame's columns, then the
+    hierarchy composed level by level.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    nb = len(branches)
+    rest = np.ascontiguousarray(branches.rest[:, :3, :].reshape(nb, 12).T)[:, None, :]
+    m = [np.broadcast_to(rest[k], (t.size, nb)) for k in range(12)]
+    if branches.drives is not None:
+        full = slice(0, nb)
+        phi = []
+        for k in range(2):
+            rd = DriveReader(branches.drives[k])
+            phi.append(branches.amplitude[None, :, k] * rd.eval(full, t, rd.common_values(t)))
+        cy, sy = _trig(phi[1], single)
+        cx, sx = _trig(phi[0], single)
+        rot = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]]
+        for r in range(3):
+            ax, az = rot[3 * r], rot[3 * r + 2]
+            new_z = az * cy
+            new_z += ax * sy
+            new_x = ax * cy
+            new_x -= az * sy
+            rot[3 * r], rot[3 * r + 2] = new_x, new_z
+        _rot_right(rot, 1, 2, cx, sx)
+        m = [rot[0], rot[1], rot[2], m[3], rot[3], rot[4], rot[5], m[7],
+             rot[6], rot[7], rot[8], m[11]]
+    out = np.empty((12, t.size, nb))
+    for level in branches._levels:
+        par = branches.parent[level]
+        roots = level[par < 0]
+        for k in range(12):
+            out[k][:, roots] = m[k][:, roots]
+        kids = level[par >= 0]
+        if kids.size:
+            pk = branches.parent[kids]
+            res = compose34([out[k][:, pk] for k in range(12)], [m[k][:, kids] for k in range(12)])
+            for k in range(12):
+                out[k][:, kids] = res[k]
+    return out
