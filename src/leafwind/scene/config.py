@@ -98,8 +98,8 @@ class MotionConfig(_Model):
 
 
 class CameraConfig(_Model):
-    position: Vec3 = (0.16, 0.12, 0.26)
-    target: Vec3 = (0.11, 0.05, 0.0)
+    position: Vec3 = (0.13, 0.22, 0.20)
+    target: Vec3 = (0.11, 0.03, 0.0)
     up: Vec3 = (0.0, 1.0, 0.0)
     fov: float = Field(default=40.0, gt=0, lt=180)
 
