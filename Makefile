@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean check-threejs
 
 # The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
 NODE_STAMP := tools/node_modules/.installed
@@ -29,6 +29,14 @@ $(NODE_STAMP): tools/package.json tools/package-lock.json
 
 test: lint $(NODE_STAMP)
 	$(BIN)/python -m pytest
+
+# three.js's GLTFLoader in headless Chromium (apt-get install chromium-headless-shell):
+# export a 200-leaf canopy, play the clip 1 s, save out/threejs.png. Not part of `make test`.
+check-threejs: $(STAMP) $(NODE_STAMP)
+	mkdir -p out
+	printf '[layout]\nkind = "canopy"\ncount = 200\n' > out/threejs-canopy.toml
+	$(BIN)/leafwind export out/threejs-canopy.toml -o out/threejs.glb --duration 2 --texture-size 256
+	node tools/threejs_check.mjs out/threejs.glb out/threejs.png
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
