@@ -98,9 +98,7 @@ def test_leaf_frames_are_leafwinds(exported, read_gltf, name):
     sc, path = exported[name]
     rot = sc.rig.attachment[:, :3, :3]
     shear = np.abs(rot @ rot.transpose(0, 2, 1) - np.eye(3)).max()
-    if shear > 1e-9:
-        pytest.xfail(f"leafwind's leaf attachments are not rigid (|RRᵀ − I| = {shear:.2g}): "
-                     "the roll in motion.layouts._twig_leaves reads an x axis it overwrote")
+    assert shear < 1e-9, f"leaf attachments are not rigid (|RRᵀ − I| = {shear:.2g})"
     f = read_gltf(path)
     world = f.world([0.0])
     base = sc.poses(np.zeros(1)).base

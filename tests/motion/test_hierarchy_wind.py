@@ -136,3 +136,15 @@ def test_bad_hierarchy_raises():
         Wind.preset("hurricane")
     with pytest.raises(MotionError, match="speed"):
         Wind(speed=-3)
+
+
+def test_leaf_rest_frames_are_rotations_with_variation() -> None:
+    # Regression: the per-leaf roll once read an axis it had just overwritten, shearing
+    # the rest frames (det ≈ 0.98) whenever variation > 0.
+    from leafwind.motion.layouts import canopy, twig
+
+    for layout in (twig(pairs=4, variation=0.8, rng=3), canopy(60, rng=2, variation=0.5)):
+        r = layout.leaf_rest[:, :3, :3]
+        np.testing.assert_allclose(r @ r.transpose(0, 2, 1), np.broadcast_to(np.eye(3), r.shape),
+                                   atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-12)

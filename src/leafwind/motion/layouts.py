@@ -122,8 +122,8 @@ def _twig_leaves(base: NDArray, direction: NDArray, length: NDArray, pairs: int,
     frames = mat_frame(origin, z, UP)
     # Roll each leaf about its petiole by a little, from the seed.
     r = roll.reshape(n, 2 * pairs)
-    x = frames[..., :3, 0]
-    y = frames[..., :3, 1]
+    x = frames[..., :3, 0].copy()  # copies: the roll below overwrites both columns
+    y = frames[..., :3, 1].copy()
     frames[..., :3, 0] = np.cos(r)[..., None] * x + np.sin(r)[..., None] * y
     frames[..., :3, 1] = -np.sin(r)[..., None] * x + np.cos(r)[..., None] * y
     return frames, origin
