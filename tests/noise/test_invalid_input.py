@@ -97,3 +97,12 @@ def test_analysis_bad_input(x, fs) -> None:
 def test_channel_time_must_be_finite() -> None:
     with pytest.raises(NoiseError, match="t must be finite"):
         NoiseChannel(seed=0)(np.array([0.0, np.nan]))
+
+
+def test_huge_finite_input_is_scale_free() -> None:
+    x = fbm(12, beta=2.0, rng=1)
+    assert spectral_exponent(x * 1e154) == pytest.approx(spectral_exponent(x), abs=1e-9)
+    assert hurst_exponent(x * 1e154) == pytest.approx(hurst_exponent(x), abs=1e-9)
+    spike = np.zeros(64)
+    spike[-1] = 1.3407807929942597e154
+    spectral_exponent(spike)  # no overflow warning (warnings are errors here)

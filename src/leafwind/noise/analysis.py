@@ -34,6 +34,13 @@ def _series(x: Any, name: str = "x", min_len: int = 16) -> np.ndarray:
     return arr
 
 
+def _unit_scale(arr: np.ndarray) -> np.ndarray:
+    """``arr`` divided by its largest magnitude per series (β and H are scale-free), so
+    that squares of huge but finite inputs cannot overflow."""
+    peak = np.max(np.abs(arr), axis=-1, keepdims=True)
+    return arr / np.where(peak > 0, peak, 1.0)
+
+
 def psd(
     x: Any, fs: float = 1.0, *, nperseg: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +76,11 @@ def psd(
     if nperseg is None:
         nperseg = 1 << (min(n, 4096).bit_length() - 1)
     nperseg = check_int("nperseg", nperseg, lo=16, hi=n, error=NoiseError)
-    f, p = signal.welch(arr, fs=fs, nperseg=nperseg, detrend="linear", axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        f, p = signal.welch(arr, fs=fs, nperseg=nperseg, detrend="linear", axis=-1)
+    if not np.all(np.isfinite(p)):
+        raise NoiseError("x is too large for a power spectrum in float64 (the PSD overflows); "
+                         "rescale it first")
     return f[1:], p[..., 1:]
 
 
@@ -97,7 +108,7 @@ def spectral_exponent(
     -------
     beta : float or ndarray of shape (...)
     """
-    f, p = psd(x, fs, nperseg=nperseg)
+    f, p = psd(_unit_scale(_series(x)), fs, nperseg=nperseg)
     if band is None:
         band = (4 * f[0], fs / 8.0)
     try:
@@ -144,7 +155,7 @@ def hurst_exponent(x: Any, *, max_lag: int | None = None) -> np.ndarray | float:
     -------
     hurst : float or ndarray of shape (...)
     """
-    arr = _series(x, min_len=32)
+    arr = _unit_scale(_series(x, min_len=32))
     n = arr.shape[-1]
     if max_lag is None:
         max_lag = n // 16
