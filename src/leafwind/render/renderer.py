@@ -140,6 +140,8 @@ class Renderer:
         self.shadows = bool(shadows)
         self.stats = _Stats()
         self.motion = motion
+        self._wanted_motion = motion
+        self._lod_pixels = float(lod_pixels)
         if motion == "gpu" and not self._gpu_supported():
             self.motion = "cpu"
         # --- targets
@@ -183,6 +185,9 @@ class Renderer:
         self._sky = ctx.program(vertex_shader=S.defines() + S.SKY_VERTEX,
                                 fragment_shader=S.defines() + S.SKY_FRAGMENT)
         self._sky_vao = ctx.vertex_array(self._sky, [])
+        #: Weight of the previous noise tables (the viewer's cross-fade, see update_scene).
+        self.prev_weight = 0.0
+        self._prev_tex: tuple[Any, Any] | None = None
         self._setup_instances()
         self._moderngl = moderngl
 
@@ -283,6 +288,7 @@ class Renderer:
         size[:, 2] = 0.55
         self._vaos: list[tuple[str, Any, Any, int, str]] = []  # (part, vao, prog, n, mesh)
         self._dyn: dict[str, Any] = {}
+        self._inst_bufs: list[Any] = []
         if self.motion == "cpu":
             self._setup_cpu(size)
         else:
@@ -293,6 +299,7 @@ class Renderer:
         content = [(m.vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")]
         for buf, fmt, attrs in inst:
             content.append((buf, fmt + " /i", *attrs))
+            self._inst_bufs.append(buf)  # released by update_scene
         return self.ctx.vertex_array(prog, content, index_buffer=m.ibo, index_element_size=4,
                                      skip_errors=True)
 
@@ -532,6 +539,9 @@ class Renderer:
         _u(prog, "u_noise", 2)
         _u(prog, "u_chan", 3)
         _u(prog, "u_struct", 4)
+        _u(prog, "u_noise_prev", 5)
+        _u(prog, "u_chan_prev", 6)
+        _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)
 
     def _bind(self) -> None:
         self._texture.use(0)
@@ -540,6 +550,9 @@ class Renderer:
             self._noise_tex.use(2)
             self._chan_tex.use(3)
             self._struct_tex.use(4)
+            prev = self._prev_tex or (self._noise_tex, self._chan_tex)
+            prev[0].use(5)
+            prev[1].use(6)
 
     def _draw(self, pass_: str, vp: NDArray, light_vp: NDArray, t: float) -> None:
         colours = {"petiole": self.look.petiole_color, "bark": self.look.bark_color}
@@ -555,9 +568,7 @@ class Renderer:
     def render(self, t: float) -> NDArray[np.uint8]:
         """The frame at time ``t`` (s): ``(H, W, 3)`` uint8 sRGB, row 0 at the top."""
         self.render_to_fbo(t)
-        w, h = self.size
-        data = self._resolve.read(components=3, alignment=1)
-        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1]
+        return self.read()
 
     def render_to_fbo(self, t: float) -> None:
         """Render the frame at ``t`` into the (resolved) framebuffer, without reading it."""
@@ -598,6 +609,109 @@ class Renderer:
         n = self.stats.full_leaves * (m["lamina"].triangles + m["petiole"].triangles)
         return n + self.stats.lod_leaves * m["lod"].triangles + len(self.rig.branches) * \
             m["tube"].triangles
+
+    # ------------------------------------------------------------ live updates
+    def update_scene(self, scene: Any, *, fade: bool = False) -> None:
+        """Show ``scene`` from now on, keeping the programs, meshes, texture and targets.
+
+        For the interactive viewer: a changed wind, motion parameter or layout re-uploads
+        the per-leaf parameters and the noise tables only (milliseconds, no shader
+        compile). The leaf shape and look must be the same as the current scene's.
+
+        With ``fade`` (GPU motion, same channel layout), the previous noise tables stay
+        bound and :attr:`prev_weight` (set here to 1) mixes them into every channel's value;
+        lower it to 0 over a few frames for a change without a jump in the motion.
+        """
+        old_tex = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
+        old_shape = tuple(t.size if t is not None else None for t in old_tex)
+        self._release_instances(keep_noise=True)
+        if self._prev_tex is not None:
+            for t in self._prev_tex:
+                if t not in old_tex:
+                    t.release()
+            self._prev_tex = None
+        self.scene = scene
+        self.rig = scene.rig
+        self.leaf_scale = np.asarray(scene.leaf_scale, dtype=np.float64)
+        self.n_leaves = len(self.rig.leaves)
+        self.bounds = scene_bounds(scene)
+        self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
+        self.motion = self._wanted_motion
+        if self.motion == "gpu" and not self._gpu_supported():
+            self.motion = "cpu"
+        for kind in (("leaf", "twig", "static") if self.motion == "gpu" else ("static",)):
+            for shadow in (False, True):
+                if (kind, shadow) not in self._progs:
+                    self._progs[(kind, shadow)] = self._program(kind, shadow)
+        self._lod_split(self._lod_pixels)
+        self._setup_instances()
+        new_shape = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
+        same = all(t is not None for t in old_tex) and self.motion == "gpu" and \
+            tuple(t.size for t in new_shape if t is not None) == old_shape
+        if fade and same:
+            self._prev_tex = old_tex  # type: ignore[assignment]
+            self.prev_weight = 1.0
+        else:
+            self.prev_weight = 0.0
+            for t in old_tex:
+                if t is not None and t not in new_shape:
+                    t.release()
+
+    def _release_instances(self, *, keep_noise: bool = False) -> None:
+        seen: set[int] = set()
+        for _, vao, *_ in getattr(self, "_vaos", ()):
+            vao.release()
+        for buf in [*getattr(self, "_dyn", {}).values(), *getattr(self, "_inst_bufs", ())]:
+            if buf is not None and id(buf) not in seen:
+                seen.add(id(buf))
+                buf.release()
+        self._vaos, self._dyn, self._inst_bufs = [], {}, []
+        if getattr(self, "_struct_tex", None) is not None:
+            self._struct_tex.release()
+            self._struct_tex = None
+        if not keep_noise:
+            for name in ("_noise_tex", "_chan_tex"):
+                tex = getattr(self, name, None)
+                if tex is not None:
+                    tex.release()
+                    setattr(self, name, None)
+
+    def resize(self, size: tuple[int, int]) -> None:
+        """New target size in pixels (the viewer's window was resized)."""
+        w, h = (int(size[0]), int(size[1]))
+        if not (16 <= w <= 8192 and 16 <= h <= 8192):
+            raise RenderError(f"size must be within 16..8192 pixels each, got {w}x{h}")
+        if (w, h) == self.size:
+            return
+        for obj in (self._fbo, self._color_rb, self._depth_rb):
+            obj.release()
+        if self.samples:
+            self._resolve.release()
+            self._resolve_rb.release()
+        ctx = self.ctx
+        self.size = (w, h)
+        self._color_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
+        self._depth_rb = ctx.depth_renderbuffer((w, h), samples=self.samples)
+        self._fbo = ctx.framebuffer([self._color_rb], self._depth_rb)
+        if self.samples:
+            self._resolve_rb = ctx.renderbuffer((w, h), 4)
+            self._resolve = ctx.framebuffer([self._resolve_rb])
+        else:
+            self._resolve = self._fbo
+
+    def read(self) -> NDArray[np.uint8]:
+        """The last rendered frame: ``(H, W, 3)`` uint8 sRGB, row 0 at the top."""
+        w, h = self.size
+        data = self._resolve.read(components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1]
+
+    def blit(self, target: Any, viewport: tuple[int, int, int, int] | None = None) -> None:
+        """Copy the last rendered frame into ``target`` (e.g. a window's ``ctx.screen``)."""
+        if viewport is None or tuple(viewport[2:]) == self.size:
+            self.ctx.copy_framebuffer(target, self._resolve)
+            return
+        raise RenderError(f"blit needs a target of the renderer's size {self.size}, "
+                          f"got {viewport[2:]}")
 
     # ------------------------------------------------------------- parity check
     def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:

@@ -26,7 +26,13 @@ uniform vec2 u_twig_cw;
 uniform vec2 u_twig_gust;
 uniform vec2 u_twig_gw;
 
-float chan_eval(float row, float t) {
+// The viewer's cross-fade after a parameter change: the previous tables, weighted by
+// u_prev_weight (0, the default, leaves the motion exactly as it was).
+uniform sampler2D u_noise_prev;
+uniform sampler2D u_chan_prev;
+uniform float u_prev_weight;
+
+float chan_eval_in(sampler2D u_noise, sampler2D u_chan, float row, float t) {
     int c = int(row + 0.5);
     vec4 info = texelFetch(u_chan, ivec2(c, 0), 0);
     float S = info.x;
@@ -45,6 +51,13 @@ float chan_eval(float row, float t) {
     float r = (2.0 * f3 - 3.0 * f2 + 1.0) * a.x + (f3 - 2.0 * f2 + f) * a.y
             + (3.0 * f2 - 2.0 * f3) * b.x + (f3 - f2) * b.y;
     return clamp(r, min(a.x, b.x), max(a.x, b.x));
+}
+
+float chan_eval(float row, float t) {
+    float r = chan_eval_in(u_noise, u_chan, row, t);
+    if (u_prev_weight > 0.0)
+        r = mix(r, chan_eval_in(u_noise_prev, u_chan_prev, row, t), u_prev_weight);
+    return r;
 }
 
 // ChannelDrive.__call__: own, then the common mix, then the gust mix.

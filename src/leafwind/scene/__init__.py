@@ -8,6 +8,7 @@
 from leafwind.scene.config import SceneConfig, default_scene_text, load_scene_config
 from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays, write_poses
 from leafwind.scene.scene import Scene, load_scene
+from leafwind.scene.toml_writer import scene_toml
 
 __all__ = [
     "POSES_ARRAYS",
@@ -17,5 +18,6 @@ __all__ = [
     "load_scene",
     "load_scene_config",
     "poses_arrays",
+    "scene_toml",
     "write_poses",
 ]
