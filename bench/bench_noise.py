@@ -40,6 +40,10 @@ def run(quick: bool = False) -> list[dict]:
             for m in methods:
                 fns[m] = lambda m=m, d=dtype, lv=levels, sz=size: fbm(
                     lv, beta=2.0, size=sz, method=m, rng=1, dtype=d)
+            # Like for like with the RNG row, which also writes into an existing buffer.
+            out = np.empty(shape, dtype=dtype)
+            fns["mpd out="] = lambda d=dtype, lv=levels, sz=size, o=out: fbm(
+                lv, beta=2.0, size=sz, rng=1, dtype=d, out=o)
             if colorednoise is not None and dtype == np.float64:
                 fns["colorednoise"] = lambda sh=shape: colorednoise.powerlaw_psd_gaussian(
                     2.0, sh, random_state=1)

@@ -20,7 +20,7 @@ def test_import_is_light() -> None:
     code = (
         "import sys, leafwind, leafwind.noise\n"
         "heavy = [m for m in ('moderngl', 'moderngl_window', 'glfw', 'imgui_bundle',"
-        " 'imageio_ffmpeg', 'matplotlib', 'skimage', 'pygltflib') if m in sys.modules]\n"
+        " 'imageio_ffmpeg', 'matplotlib', 'skimage', 'pygltflib', 'numba') if m in sys.modules]\n"
         "print(','.join(heavy))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -157,3 +157,38 @@ def test_psd_of_white_noise_is_flat() -> None:
     assert f[0] > 0 and f[-1] == pytest.approx(1.0)
     assert abs(spectral_exponent(w, fs=2.0).mean()) < 0.05
     assert p.mean() == pytest.approx(1.0, rel=0.05)  # one-sided PSD of unit white noise, fs=2
+
+
+@pytest.mark.parametrize("dtype", (np.float64, np.float32))
+@pytest.mark.parametrize(
+    ("levels", "size"), [(1, (2,)), (2, (2,)), (3, (2,)), (5, (3,)), (12, (40,)), (19, (2,))]
+)
+def test_mpd_compiled_and_numpy_paths_same_bytes(dtype, levels: int, size) -> None:
+    from leafwind.noise import _kernels as K
+    from leafwind.noise.fbm import mpd_offset_std
+
+    n = 1 << levels
+    rng = np.random.default_rng(17)
+    z = rng.standard_normal((*size, n + 1)).astype(dtype)
+    z[:, 0] = 0
+    ts = np.array([2.0 * mpd_offset_std(lv, 0.3) for lv in range(levels + 1)])
+    a, b = z.copy(), z.copy()
+    assert K.have_jit(), "numba is a dependency: the compiled path must be in use"
+    K.mpd_refine(a, ts, levels, jit=True)
+    K.mpd_refine(b, ts, levels, jit=False)
+    assert a.tobytes() == b.tobytes()
+
+
+def test_out_parameter() -> None:
+    buf = np.empty((4, 1025))
+    res = fbm(10, beta=2.0, size=4, rng=3, out=buf)
+    assert res is buf
+    assert buf.tobytes() == fbm(10, beta=2.0, size=4, rng=3).tobytes()
+    buf2 = np.empty((4, 1025))
+    assert fbm(10, beta=1.5, size=4, rng=3, out=buf2, method="exact") is buf2
+    from leafwind.errors import NoiseError
+
+    with pytest.raises(NoiseError, match="out must be"):
+        fbm(10, beta=2.0, size=4, out=np.empty((4, 1024)))
+    with pytest.raises(NoiseError, match="out must be"):
+        fbm(10, beta=2.0, size=4, out=np.empty((4, 1025), dtype=np.float32))

@@ -15,13 +15,9 @@ import numpy as np
 
 from leafwind._rng import RngLike, as_generator
 from leafwind.noise import _params as P
+from leafwind.noise._kernels import mpd_refine
 
 __all__ = ["fbm", "mpd_offset_std"]
-
-# Fine MPD levels run block by block over slices of about this many bytes, so that the
-# four passes per level stay in cache instead of streaming the whole array each time.
-_BLOCK_BYTES = 1 << 20
-
 
 def fbm(
     n_levels: int,
@@ -34,6 +30,7 @@ def fbm(
     periodic: bool = False,
     rng: RngLike = None,
     dtype: Any = np.float64,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Sample fractional Brownian motion (1/f^β noise) on [0, 1].
 
@@ -58,7 +55,9 @@ def fbm(
             in the paper: X(0) = 0, X(1) ~ N(0, σ²), and every segment at level n gets its
             own independent Gaussian offset with variance
             ``(1/2^n)^(2H) · (1 − 2^(2H−2)) · σ²`` (eq. 8). Cost: O(N) and one Gaussian
-            per sample, about the cost of drawing the Gaussians alone. Not exact for
+            per sample, drawn straight into the output, then one cache-blocked refinement
+            pass (compiled with numba where available; the numpy fallback gives the same
+            bytes): about 1.2× the cost of drawing the Gaussians alone. Not exact for
             H ≠ 1/2: its increments are not stationary, so it shows creases at coarse
             dyadic points; the ratio of lag-2 increment variances at odd vs even
             positions is about 1.42 at H = 0.2, where exact fBm gives 1.
@@ -88,6 +87,10 @@ def fbm(
         Source of randomness; the same seed gives the same bytes.
     dtype : float32 or float64
         Output type; the Gaussians are drawn in this type.
+    out : ndarray, optional
+        C-contiguous array of shape ``(*size, 2**n_levels + 1)`` and type ``dtype`` to
+        write into (saves the allocation and its page faults when called repeatedly).
+        MPD works in it directly; the other methods copy their result into it.
 
     Returns
     -------
@@ -124,17 +127,32 @@ def fbm(
         count * (n + 1) * dt.itemsize * per_sample + count * n * extra * 8,
         f"fbm(n_levels={n_levels}, size={shape}, method={method!r})",
     )
+    if out is not None:
+        if not isinstance(out, np.ndarray):
+            raise P.NoiseError(f"out must be a numpy array, got {type(out).__name__}")
+        if out.shape != (*shape, n + 1) or out.dtype != dt or not out.flags.c_contiguous \
+                or not out.flags.writeable:
+            raise P.NoiseError(
+                f"out must be a writeable C-contiguous {dt} array of shape {(*shape, n + 1)}, "
+                f"got {out.dtype} {out.shape}"
+                + ("" if out.flags.c_contiguous else " (not C-contiguous)")
+            )
     gen = as_generator(rng)
     batch = max(count, 1)
     if method == "mpd":
-        out = _mpd(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+        buf = None if out is None else out.reshape(batch, n + 1)
+        res = _mpd(n_levels, h, sigma, batch, bool(periodic), gen, dt, buf)
     elif method == "sra":
-        out = _sra(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+        res = _sra(n_levels, h, sigma, batch, bool(periodic), gen, dt)
     elif method == "spectral":
-        out = _spectral(n_levels, 2 * h + 1, sigma, batch, bool(periodic), gen, dt)
+        res = _spectral(n_levels, 2 * h + 1, sigma, batch, bool(periodic), gen, dt)
     else:
-        out = _exact(n_levels, h, sigma, batch, bool(periodic), gen, dt)
-    return out.reshape((*shape, n + 1))
+        res = _exact(n_levels, h, sigma, batch, bool(periodic), gen, dt)
+    if out is not None:
+        if res.base is not out and res is not out:
+            out.reshape(batch, n + 1)[...] = res
+        return out
+    return res.reshape((*shape, n + 1))
 
 
 def mpd_offset_std(level: int, hurst: float, sigma: float = 1.0) -> float:
@@ -145,10 +163,11 @@ def mpd_offset_std(level: int, hurst: float, sigma: float = 1.0) -> float:
 # ----------------------------------------------------------------------------- MPD
 def _mpd(
     n_levels: int, h: float, sigma: float, batch: int, periodic: bool,
-    gen: np.random.Generator, dt: np.dtype,
+    gen: np.random.Generator, dt: np.dtype, x: np.ndarray | None = None,
 ) -> np.ndarray:
     n = 1 << n_levels
-    x = np.empty((batch, n + 1), dtype=dt)
+    if x is None:
+        x = np.empty((batch, n + 1), dtype=dt)
     # One contiguous draw fills every slot with N(0, 1); each level then scales its own
     # slots in place, so no second buffer is ever streamed through memory.
     gen.standard_normal(out=x.reshape(-1), dtype=dt)
@@ -157,42 +176,8 @@ def _mpd(
         x[:, n] = 0
     else:
         x[:, n] *= dt.type(sigma)
-    twice_std = [2.0 * mpd_offset_std(lv, h, sigma) for lv in range(n_levels + 1)]
-
-    def levels(block: np.ndarray, first_step: int) -> None:
-        step = first_step
-        while step >= 2:
-            half = step >> 1
-            level = n_levels - (step.bit_length() - 1) + 1
-            mid = block[:, half::step]
-            mid *= dt.type(twice_std[level])
-            mid += block[:, : -1 : step]
-            mid += block[:, step::step]
-            mid *= dt.type(0.5)
-            step = half
-
-    row_bytes = (n + 1) * dt.itemsize
-    if row_bytes <= _BLOCK_BYTES:
-        rows = max(1, _BLOCK_BYTES // row_bytes)
-        for r0 in range(0, batch, rows):
-            levels(x[r0 : r0 + rows], n)
-        return x
-    # Coarse levels over whole rows, then all finer levels one cache-sized block at a time.
-    width = max(2, 1 << (int(_BLOCK_BYTES // dt.itemsize).bit_length() - 1))
-    step = n
-    while step > width:
-        half = step >> 1
-        level = n_levels - (step.bit_length() - 1) + 1
-        mid = x[:, half::step]
-        mid *= dt.type(twice_std[level])
-        mid += x[:, : -1 : step]
-        mid += x[:, step::step]
-        mid *= dt.type(0.5)
-        step = half
-    for r in range(batch):
-        row = x[r : r + 1]
-        for c0 in range(0, n, step):
-            levels(row[:, c0 : c0 + step + 1], step)
+    twice_std = np.array([2.0 * mpd_offset_std(lv, h, sigma) for lv in range(n_levels + 1)])
+    mpd_refine(x, twice_std, n_levels)
     return x
 
 
