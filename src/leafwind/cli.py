@@ -331,6 +331,38 @@ def render_cmd(
         out.print(f"wrote {res.poster}")
 
 
+# ---------------------------------------------------------------------- view
+@app.command("view")
+def view_cmd(
+    scene: Annotated[
+        Path | None, typer.Argument(help="Scene TOML file (default: the embedded scene).")
+    ] = None,
+    size: Annotated[str, typer.Option(help="Window WIDTHxHEIGHT.")] = "960x540",
+    quality: Annotated[str, typer.Option(help="draft, normal or high (as render).")] = "normal",
+    motion: Annotated[str, typer.Option(help="gpu (vertex shader) or cpu (reference).")] = "gpu",
+    save_to: Annotated[
+        Path, typer.Option(help="Where Ctrl+S saves the settings; screenshots, videos beside.")
+    ] = Path("leafwind-view.toml"),
+    at: Annotated[
+        list[str] | None, typer.Option(
+            help="Script: TIME:ACTION[=ARG] at scene time TIME (s); ACTION is screenshot, "
+                 "window, save, set (=key.path=value), video, pause, play or quit. Repeat.")
+    ] = None,
+    help_: Annotated[bool, typer.Option("--help-overlay/--no-help-overlay",
+                                        help="Show the keys on screen at start.")] = True,
+    layout_json: Annotated[Path | None, typer.Option(hidden=True)] = None,
+) -> None:
+    """Play a scene in a window and tune the wind while it plays (extra: viewer)."""
+    from leafwind.render.job import parse_size
+    from leafwind.viewer import run_viewer
+    from leafwind.viewer.app import parse_action
+
+    dims = parse_size(size)
+    actions = [parse_action(a) for a in at or ()]
+    run_viewer(scene, size=dims, quality=quality, motion=motion, save_to=save_to,
+               actions=actions, help=help_, layout_json=layout_json)
+
+
 # ---------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status (used by the console script)."""

@@ -14,7 +14,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from leafwind.errors import RenderError
 
-__all__ = ["Camera", "frame_bounds", "mat_look_at", "mat_ortho", "mat_perspective"]
+__all__ = ["Camera", "frame_bounds", "mat_look_at", "mat_ortho", "mat_perspective", "orbit", "pan",
+           "zoom"]
 
 
 def mat_look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> NDArray:
@@ -123,3 +124,53 @@ def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0
     eye = centre + dist * d
     return Camera(eye=tuple(eye), target=tuple(centre), fov=fov,
                   near=max(dist - 4 * radius, dist * 0.02), far=dist + 400 * radius)
+
+
+# ----------------------------------------------------------------- orbit controls
+def _with_eye(camera: Camera, eye: NDArray, target: NDArray) -> Camera:
+    from dataclasses import replace
+
+    dist = float(np.linalg.norm(eye - target))
+    near = min(camera.near, dist * 0.5)
+    far = max(camera.far, dist * 4.0)
+    return replace(camera, eye=tuple(float(v) for v in eye),
+                   target=tuple(float(v) for v in target), near=near, far=far)
+
+
+def orbit(camera: Camera, d_azimuth: float, d_elevation: float) -> Camera:
+    """Turn the eye about the target: ``d_azimuth`` about +Y, ``d_elevation`` up (radians).
+
+    The distance to the target is kept; the elevation stays within ±89° so the view never
+    flips over the pole.
+    """
+    e = np.asarray(camera.eye, dtype=np.float64)
+    c = np.asarray(camera.target, dtype=np.float64)
+    d = e - c
+    r = float(np.linalg.norm(d))
+    az = math.atan2(d[0], d[2]) + d_azimuth
+    el = math.asin(np.clip(d[1] / r, -1.0, 1.0)) + d_elevation
+    el = float(np.clip(el, -math.radians(89.0), math.radians(89.0)))
+    eye = c + r * np.array([math.cos(el) * math.sin(az), math.sin(el),
+                            math.cos(el) * math.cos(az)])
+    return _with_eye(camera, eye, c)
+
+
+def pan(camera: Camera, dx: float, dy: float) -> Camera:
+    """Move eye and target together by ``dx``, ``dy`` along the view's right and up axes,
+    in units of the eye-target distance."""
+    v = camera.view()
+    right, up = v[0, :3], v[1, :3]
+    e = np.asarray(camera.eye, dtype=np.float64)
+    c = np.asarray(camera.target, dtype=np.float64)
+    r = float(np.linalg.norm(e - c))
+    shift = r * (dx * right + dy * up)
+    return _with_eye(camera, e + shift, c + shift)
+
+
+def zoom(camera: Camera, factor: float) -> Camera:
+    """Scale the eye-target distance by ``factor`` (> 0; < 1 moves closer)."""
+    if not factor > 0:
+        raise RenderError(f"zoom factor must be > 0, got {factor}")
+    e = np.asarray(camera.eye, dtype=np.float64)
+    c = np.asarray(camera.target, dtype=np.float64)
+    return _with_eye(camera, c + (e - c) * factor, c)

@@ -1,0 +1,276 @@
+"""The viewer's state without a window: settings edits, the playback clock, the scene
+worker thread and the channel probe. Pure Python + numpy, so it is tested headless.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import ValidationError
+
+from leafwind.errors import ConfigError, LeafwindError
+from leafwind.scene.config import SceneConfig, config_error
+
+__all__ = ["PARAMS", "Clock", "Param", "Probe", "SceneWorker", "effective", "with_value"]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One slider of the panel: its TOML key path, label, range and format."""
+
+    path: str
+    label: str
+    lo: float
+    hi: float
+    fmt: str = "%.3f"
+    integer: bool = False
+
+
+AXIS_NAMES = {"x": "X", "y": "Y", "r": "R"}
+
+#: The panel's sliders, in order, grouped by their first path component.
+PARAMS: tuple[Param, ...] = (
+    Param("wind.azimuth", "direction (deg)", -180.0, 180.0, "%.0f"),
+    Param("wind.speed", "speed (m/s)", 0.0, 25.0, "%.1f"),
+    Param("wind.gustiness", "gustiness", 0.0, 1.0, "%.2f"),
+    Param("wind.sync", "sync", 0.0, 1.0, "%.2f"),
+    *(p for ax in "xyr" for p in (
+        Param(f"motion.{ax}.beta", f"beta {AXIS_NAMES[ax]}", 1.05, 2.95, "%.2f"),
+        Param(f"motion.{ax}.period", f"period {AXIS_NAMES[ax]} (s)", 0.5, 30.0, "%.1f"),
+        Param(f"motion.{ax}.phase", f"phase {AXIS_NAMES[ax]} (s)", 0.0, 30.0, "%.2f"),
+        Param(f"motion.{ax}.seed", f"seed {AXIS_NAMES[ax]}", 0, 1000, "%d", integer=True),
+    )),
+    Param("motion.wx", "WX (rad)", 0.0, 1.5, "%.3f"),
+    Param("motion.wy", "WY (rad)", 0.0, 1.5, "%.3f"),
+    Param("motion.wr", "WR (rad)", 0.0, 1.5, "%.3f"),
+    Param("motion.dx", "DX (m)", 0.0, 0.05, "%.4f"),
+    Param("motion.dy", "DY (m)", 0.0, 0.05, "%.4f"),
+    Param("motion.a", "a (helix)", -2.0, 2.0, "%.2f"),
+    Param("layout.count", "leaves (canopy)", 1, 20000, "%d", integer=True),
+    Param("layout.pairs", "pairs per twig", 1, 10, "%d", integer=True),
+)
+
+
+def _dump(cfg: SceneConfig) -> dict[str, Any]:
+    return cfg.model_dump(exclude_unset=False)
+
+
+def _validate(data: dict[str, Any], keep_camera: bool) -> SceneConfig:
+    try:
+        cfg = SceneConfig.model_validate(data)
+    except ValidationError as exc:
+        raise config_error(exc) from None
+    return cfg
+
+
+def with_value(cfg: SceneConfig, path: str, value: Any) -> SceneConfig:
+    """A copy of ``cfg`` with the key ``path`` (e.g. ``motion.x.beta``) set to ``value``.
+
+    ``wind.azimuth`` (degrees, 0 = +X, 90 = +Z) sets ``wind.direction``;
+    ``wind.preset`` clears the speed, gustiness and turbulence overrides so the preset's
+    apply. Raises :class:`ConfigError` naming the key when the value is not allowed.
+    """
+    data = _dump(cfg)
+    keys = path.split(".")
+    if path == "wind.azimuth":
+        a = math.radians(float(value))
+        keys, value = ["wind", "direction"], (math.cos(a), 0.0, math.sin(a))
+    elif path == "wind.preset":
+        for k in ("speed", "gustiness", "turbulence"):
+            data["wind"][k] = None
+    node = data
+    for k in keys[:-1]:
+        if not isinstance(node.get(k), dict):
+            raise ConfigError(f"{path}: unknown key")
+        node = node[k]
+    if keys[-1] not in node:
+        raise ConfigError(f"{path}: unknown key")
+    node[keys[-1]] = value
+    new = _validate(data, True)
+    # Keep "camera is set" as it was (the renderer frames the scene when it is not).
+    if "camera" not in cfg.model_fields_set:
+        fields = set(new.model_fields_set) - {"camera"}
+        new = SceneConfig.model_construct(_fields_set=fields, **dict(new))
+    return new
+
+
+def effective(cfg: SceneConfig, path: str) -> float:
+    """The value a key has in effect: the file's, or the preset's / species' default."""
+    from leafwind.motion import PRESETS, LeafMotionParams
+
+    if path == "wind.azimuth":
+        d = cfg.wind.direction
+        return math.degrees(math.atan2(d[2], d[0]))
+    keys = path.split(".")
+    node: Any = cfg
+    for k in keys:
+        node = getattr(node, k)
+    if node is not None:
+        return node
+    if keys[0] == "wind":
+        from leafwind.motion.wind import ALIASES
+
+        preset = PRESETS[ALIASES.get(cfg.wind.preset, cfg.wind.preset)]
+        return {"speed": preset[1], "gustiness": preset[2], "turbulence": preset[3]}[keys[1]]
+    base: Any = LeafMotionParams()
+    for k in keys[1:]:
+        base = getattr(base, k)
+    return base
+
+
+class Clock:
+    """Playback time: play/pause, step, scrub and speed. ``t`` is scene seconds."""
+
+    SPEEDS = (0.0625, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+
+    def __init__(self, fps: float = 30.0) -> None:
+        self.t = 0.0
+        self.playing = True
+        self.speed = 1.0
+        self.fps = float(fps)
+
+    def advance(self, dt: float) -> float:
+        """Move on by ``dt`` wall seconds (when playing); returns the new time."""
+        if self.playing:
+            self.t += max(0.0, float(dt)) * self.speed
+        return self.t
+
+    def toggle(self) -> None:
+        self.playing = not self.playing
+
+    def step(self, frames: int = 1) -> None:
+        """Pause and move ``frames`` frames (1/fps each; negative goes back)."""
+        self.playing = False
+        self.t = max(0.0, self.t + frames / self.fps)
+
+    def scrub(self, seconds: float) -> None:
+        self.t = max(0.0, self.t + float(seconds))
+
+    def seek(self, t: float) -> None:
+        self.t = max(0.0, float(t))
+
+    def faster(self, up: bool) -> None:
+        i = min(range(len(self.SPEEDS)), key=lambda k: abs(self.SPEEDS[k] - self.speed))
+        self.speed = self.SPEEDS[min(max(i + (1 if up else -1), 0), len(self.SPEEDS) - 1)]
+
+
+class Probe:
+    """Leaf 0's three channel values (NX, NY, NR) over time, and each channel's spectrum.
+
+    Built once per scene (on the worker) so the frame loop only interpolates a few
+    hundred samples: its cost does not grow with the number of leaves.
+    """
+
+    def __init__(self, scene: Any) -> None:
+        from leafwind.motion import ChannelDrive
+        from leafwind.noise import psd
+
+        self.drives = []
+        self.spectra: list[tuple[NDArray, NDArray]] = []
+        for d in scene.rig.leaves.drives:
+            self.drives.append(ChannelDrive(
+                d.bank, d.index[:1], d.offset[:1], gust=d.gust, gust_weight=d.gust_weight,
+                delay=d.delay[:1], common=d.common, common_weight=d.common_weight))
+            ch = d.bank[int(d.index[0])]
+            tab = np.tile(ch.table, 4)  # the table loops: four periods for Welch's segments
+            f, p = psd(tab, fs=ch.samples_per_second, nperseg=min(tab.size, 1024))
+            keep = f > 0
+            self.spectra.append((f[keep], p[keep]))
+
+    def values(self, t: float, *, window: float = 5.0, samples: int = 200) -> NDArray:
+        """``(3, samples)`` float32 values over ``[t − window, t]``."""
+        times = np.linspace(t - window, t, samples)
+        return np.stack([d(times)[0] for d in self.drives]).astype(np.float32)
+
+    def log_spectra(self) -> list[NDArray]:
+        """log10 power of each channel, float32 (for a small plot)."""
+        return [np.log10(np.maximum(p, 1e-30)).astype(np.float32) for _, p in self.spectra]
+
+
+@dataclass
+class Built:
+    """What the worker hands back: a scene ready to upload, or the error it raised."""
+
+    config: SceneConfig
+    scene: Any = None
+    probe: Probe | None = None
+    error: str | None = None
+    fade: bool = True
+
+
+class SceneWorker:
+    """Builds scenes (noise tables, rig, probe) on a thread, so the window never stalls.
+
+    ``submit`` replaces any build still waiting: while a slider is dragged only the
+    newest settings are built. ``poll`` returns the newest finished build, or None.
+    """
+
+    def __init__(self, base_dir: Path | None = None) -> None:
+        self.base_dir = base_dir
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._pending: tuple[SceneConfig, bool] | None = None
+        self._done: Built | None = None
+        self._busy = False
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="leafwind-scene", daemon=True)
+        self._thread.start()
+
+    def submit(self, cfg: SceneConfig, *, fade: bool = True) -> None:
+        with self._wake:
+            self._pending = (cfg, fade)
+            self._wake.notify()
+
+    @property
+    def busy(self) -> bool:
+        with self._lock:
+            return self._busy or self._pending is not None
+
+    def poll(self) -> Built | None:
+        with self._lock:
+            done, self._done = self._done, None
+        return done
+
+    def wait(self, timeout: float = 30.0) -> Built | None:
+        """Block until the queue is empty and return the last build (tests, scripts)."""
+        import time
+
+        end = time.monotonic() + timeout
+        while self.busy and time.monotonic() < end:
+            time.sleep(0.005)
+        return self.poll()
+
+    def close(self) -> None:
+        with self._wake:
+            self._stop = True
+            self._wake.notify()
+        self._thread.join(timeout=5)
+
+    def _run(self) -> None:
+        from leafwind.scene import Scene
+
+        while True:
+            with self._wake:
+                while self._pending is None and not self._stop:
+                    self._wake.wait()
+                if self._stop:
+                    return
+                (cfg, fade), self._pending = self._pending, None
+                self._busy = True
+            out = Built(cfg, fade=fade)
+            try:
+                scene = Scene(cfg, base_dir=self.base_dir)
+                scene.rig  # noqa: B018 - the noise tables and the rig are built here
+                scene.leaf_spec  # noqa: B018
+                out.scene, out.probe = scene, Probe(scene)
+            except LeafwindError as exc:
+                out.error = " ".join(str(exc).split())
+            with self._lock:
+                self._done = out
+                self._busy = False
