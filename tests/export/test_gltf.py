@@ -268,8 +268,8 @@ def test_same_seed_same_bytes():
 
 
 def test_own_json_writer_matches_pygltflib():
+    from leafwind._gltf import _plain
     from leafwind.export.gltf import scene_packer
-    from leafwind.export.gltf_pack import _plain
 
     p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=1e-3)
     doc, _, _ = p._finish(embed=True, stem="")

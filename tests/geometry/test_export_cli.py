@@ -30,8 +30,10 @@ def test_glb_round_trip(parts):
         np.testing.assert_array_equal(pos, part.mesh.positions)
         assert acc.min == pytest.approx(part.mesh.positions.min(axis=0).tolist())
         ia = doc.accessors[prim.indices]
-        assert ia.componentType == pygltflib.UNSIGNED_INT
-        assert ia.count == part.mesh.triangle_count * 3
+        dtype = {pygltflib.UNSIGNED_SHORT: np.uint16, pygltflib.UNSIGNED_INT: np.uint32}
+        ib = doc.bufferViews[ia.bufferView]
+        idx = np.frombuffer(blob, dtype[ia.componentType], ia.count, ib.byteOffset)
+        np.testing.assert_array_equal(idx, part.mesh.indices.reshape(-1))
     mats = {m.name: m for m in doc.materials}
     assert mats["lamina_upper"].alphaMode == "MASK"
     assert mats["lamina_upper"].pbrMetallicRoughness.baseColorTexture is not None

@@ -59,10 +59,10 @@ import pygltflib as gl
 from numpy.typing import NDArray
 
 from leafwind import __version__
+from leafwind._gltf import GltfPacker
 from leafwind._io import write_bytes_atomic
 from leafwind._validate import check_int, check_real
 from leafwind.errors import ExportError
-from leafwind.export.gltf_pack import GltfPacker
 from leafwind.export.keyframes import quat_continuous, reduce_keys
 
 __all__ = ["GLTF_SUFFIXES", "BakedClip", "bake", "check_gltf_path", "gltf_bytes", "key_times",

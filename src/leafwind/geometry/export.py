@@ -2,9 +2,9 @@
 
 Exporters build bytes; :func:`write_leaf` puts them on disk through the one atomic writer
 (:mod:`leafwind._io`). A leaf is a list of :class:`MeshPart` (the lamina's two sides and
-the petiole), each a :class:`~leafwind.geometry.mesh.Mesh` with its material. The glTF
-animation exporter reuses :func:`gltf_document` (one node per part, under one ``leaf``
-root node) and adds its animations to it.
+the petiole), each a :class:`~leafwind.geometry.mesh.Mesh` with its material. The glb
+is packed by :class:`leafwind._gltf.GltfPacker`, the one glTF buffer packer, which the
+animated exporter (:mod:`leafwind.export.gltf`) uses too.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from leafwind.geometry.mesh import Mesh
 from leafwind.geometry.uv import TextureFrame
 
 if TYPE_CHECKING:
-    import pygltflib
+    from leafwind._gltf import GltfPacker
 
 __all__ = [
     "MeshPart",
@@ -175,35 +175,19 @@ def obj_files(parts: Sequence[MeshPart], basename: str) -> dict[str, bytes]:
 
 
 # ------------------------------------------------------------------------------ glTF
-def gltf_document(parts: Sequence[MeshPart]) -> tuple[pygltflib.GLTF2, bytearray]:
-    """A glTF 2.0 document for the parts and its binary buffer (not yet attached).
+def gltf_document(parts: Sequence[MeshPart]) -> GltfPacker:
+    """A glTF 2.0 document of the parts, its binary data packed by :class:`GltfPacker`.
 
     One mesh and one node per part, all children of a root node ``leaf`` (the leaf's local
-    frame), so an animation can target the root. Callers append their own buffer views
-    to the returned buffer before :func:`glb_bytes`-style packing.
+    frame), so an animation can target the root. Call ``.glb()`` on the result for the
+    bytes, or add more to its ``doc`` first.
     """
     import pygltflib as g
 
-    doc = g.GLTF2(asset=g.Asset(generator="leafwind", version="2.0"))
-    blob = bytearray()
+    from leafwind._gltf import GltfPacker
 
-    def view(data: bytes, target: int | None) -> int:
-        while len(blob) % 4:
-            blob.append(0)
-        doc.bufferViews.append(g.BufferView(buffer=0, byteOffset=len(blob),
-                                            byteLength=len(data), target=target))
-        blob.extend(data)
-        return len(doc.bufferViews) - 1
-
-    def accessor(arr: NDArray, kind: str, ctype: int, target: int, minmax: bool = False) -> int:
-        bv = view(arr.tobytes(), target)
-        acc = g.Accessor(bufferView=bv, componentType=ctype, count=len(arr), type=kind)
-        if minmax:
-            acc.min = arr.min(axis=0).astype(float).tolist()
-            acc.max = arr.max(axis=0).astype(float).tolist()
-        doc.accessors.append(acc)
-        return len(doc.accessors) - 1
-
+    p = GltfPacker(generator="leafwind")
+    doc = p.doc
     materials: dict[str, int] = {}
     children = []
     for part in parts:
@@ -214,43 +198,30 @@ def gltf_document(parts: Sequence[MeshPart]) -> tuple[pygltflib.GLTF2, bytearray
             mat = g.Material(name=part.material, pbrMetallicRoughness=pbr, doubleSided=False)
             if part.texture is not None:
                 if not doc.samplers:
-                    doc.samplers.append(g.Sampler(magFilter=9729, minFilter=9987,
-                                                  wrapS=33071, wrapT=33071))
-                img_view = view(png_bytes(part.texture), None)
-                doc.images.append(g.Image(bufferView=img_view, mimeType="image/png",
-                                          name=part.material))
-                doc.textures.append(g.Texture(sampler=0, source=len(doc.images) - 1))
+                    doc.samplers.append(g.Sampler(magFilter=g.LINEAR,
+                                                  minFilter=g.LINEAR_MIPMAP_LINEAR,
+                                                  wrapS=g.CLAMP_TO_EDGE, wrapT=g.CLAMP_TO_EDGE))
+                image = p.add_png(png_bytes(part.texture), part.material)
+                doc.textures.append(g.Texture(sampler=0, source=image))
                 pbr.baseColorTexture = g.TextureInfo(index=len(doc.textures) - 1)
                 mat.alphaMode = "MASK"
                 mat.alphaCutoff = 0.5
             doc.materials.append(mat)
             materials[part.material] = len(doc.materials) - 1
-        attrs = g.Attributes(
-            POSITION=accessor(m.positions, "VEC3", g.FLOAT, g.ARRAY_BUFFER, minmax=True),
-            NORMAL=accessor(m.normals, "VEC3", g.FLOAT, g.ARRAY_BUFFER),
-            TEXCOORD_0=accessor(m.uvs, "VEC2", g.FLOAT, g.ARRAY_BUFFER),
-        )
-        idx = accessor(m.indices.reshape(-1), "SCALAR", g.UNSIGNED_INT, g.ELEMENT_ARRAY_BUFFER)
-        doc.meshes.append(g.Mesh(name=part.material, primitives=[
-            g.Primitive(attributes=attrs, indices=idx, material=materials[part.material])]))
+        prim = p.add_mesh_primitive(m.positions, m.normals, m.uvs, m.indices,
+                                    material=materials[part.material])
+        doc.meshes.append(g.Mesh(name=part.material, primitives=[prim]))
         doc.nodes.append(g.Node(name=part.material, mesh=len(doc.meshes) - 1))
         children.append(len(doc.nodes) - 1)
     doc.nodes.append(g.Node(name="leaf", children=children))
     doc.scenes.append(g.Scene(nodes=[len(doc.nodes) - 1]))
     doc.scene = 0
-    return doc, blob
+    return p
 
 
 def glb_bytes(parts: Sequence[MeshPart]) -> bytes:
     """A binary glTF (.glb) of the parts, textures embedded."""
-    import pygltflib as g
-
-    doc, blob = gltf_document(parts)
-    while len(blob) % 4:
-        blob.append(0)
-    doc.buffers.append(g.Buffer(byteLength=len(blob)))
-    doc.set_binary_blob(bytes(blob))
-    return b"".join(doc.save_to_bytes())
+    return gltf_document(parts).glb()
 
 
 def write_leaf(path: str | os.PathLike[str], parts: Sequence[MeshPart]) -> list[Path]:

@@ -7,8 +7,10 @@ Khronos validator demands. Images are kept aside until the end, so the same docu
 become a single ``.glb`` (images embedded in the binary chunk) or a ``.gltf`` with a ``.bin``
 and ``.png`` files beside it.
 
-It knows nothing of leaves or animation: any leafwind glTF writer (static meshes, the baked
-animation) builds on :class:`GltfPacker`.
+It knows nothing of leaves or animation, and imports only numpy, pygltflib and
+:mod:`leafwind.errors`, so every layer may use it: the static leaf writer
+(:func:`leafwind.geometry.export.glb_bytes`) and the baked animation
+(:mod:`leafwind.export.gltf`) both build on :class:`GltfPacker`.
 """
 
 from __future__ import annotations
