@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean check-threejs
+.PHONY: demo test lint bench clean check-threejs xvfb
 
 # The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
 NODE_STAMP := tools/node_modules/.installed
@@ -13,7 +13,7 @@ NODE_STAMP := tools/node_modules/.installed
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev,image]'
+	$(BIN)/python -m pip install -q -e '.[dev,image,viewer]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -27,7 +27,16 @@ $(NODE_STAMP): tools/package.json tools/package-lock.json
 	cd tools && npm ci --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
-test: lint $(NODE_STAMP)
+# Xvfb + xdotool (Debian) for the viewer tests: apt-get update only when the install needs
+# it; never fatal (without them the viewer tests skip and say why).
+xvfb:
+	@if ! command -v Xvfb >/dev/null 2>&1 || ! command -v xdotool >/dev/null 2>&1; then \
+		apt-get install -y -q xvfb xdotool >/dev/null 2>&1 || \
+		{ apt-get update -q >/dev/null 2>&1 && apt-get install -y -q xvfb xdotool >/dev/null 2>&1; } || \
+		echo "note: could not install xvfb/xdotool; the viewer tests will be skipped"; \
+	fi
+
+test: lint $(NODE_STAMP) xvfb
 	$(BIN)/python -m pytest
 
 # three.js's GLTFLoader in headless Chromium (apt-get install chromium-headless-shell):

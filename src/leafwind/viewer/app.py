@@ -279,8 +279,9 @@ def build_panel(core: ViewerCore, imgui: Any, *, fps: float, show_help: bool,
     """
     def note(path: str) -> None:
         if rects is not None:
+            # The widget's frame (where a click sets the value), not its label.
             a, b = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-            rects[path] = [a.x, a.y, b.x - a.x, b.y - a.y]
+            rects[path] = [a.x, a.y, min(b.x - a.x, imgui.calc_item_width()), b.y - a.y]
 
     imgui.set_next_window_pos((8, 8), imgui.Cond_.once)
     h_max = max(100.0, imgui.get_io().display_size.y - 16)
@@ -475,9 +476,9 @@ class _WindowInput:
         self.show_help = show_help
         self.quit = False
         wnd.key_event_func = self.key
-        wnd.mouse_position_event_func = gui.mouse_position_event
-        wnd.mouse_press_event_func = gui.mouse_press_event
-        wnd.mouse_release_event_func = gui.mouse_release_event
+        wnd.mouse_position_event_func = self.move
+        wnd.mouse_press_event_func = self.press
+        wnd.mouse_release_event_func = self.release
         wnd.mouse_drag_event_func = self.drag
         wnd.mouse_scroll_event_func = self.scroll
         wnd.unicode_char_entered_func = gui.unicode_char_entered
@@ -517,10 +518,29 @@ class _WindowInput:
         elif key in (keys.ESCAPE, keys.Q):
             self.quit = True
 
+    # imgui's input queue (not the integration's io.mouse_down flags): a click whose press
+    # and release arrive in one frame, as synthetic input does, is still a click.
+    def _button(self, button: int) -> int:
+        m = self.wnd.mouse
+        return {m.left: 0, m.right: 1, m.middle: 2}.get(button, 0)
+
+    def move(self, x: int, y: int, dx: int, dy: int) -> None:
+        self.imgui.get_io().add_mouse_pos_event(float(x), float(y))
+
+    def press(self, x: int, y: int, button: int) -> None:
+        io = self.imgui.get_io()
+        io.add_mouse_pos_event(float(x), float(y))
+        io.add_mouse_button_event(self._button(button), True)
+
+    def release(self, x: int, y: int, button: int) -> None:
+        io = self.imgui.get_io()
+        io.add_mouse_pos_event(float(x), float(y))
+        io.add_mouse_button_event(self._button(button), False)
+
     def drag(self, x: int, y: int, dx: int, dy: int) -> None:
         from leafwind.render.camera import orbit, pan
 
-        self.gui.mouse_drag_event(x, y, dx, dy)
+        self.imgui.get_io().add_mouse_pos_event(float(x), float(y))
         if self.imgui.get_io().want_capture_mouse:
             return
         states = self.wnd.mouse_states
@@ -533,7 +553,7 @@ class _WindowInput:
     def scroll(self, x_offset: float, y_offset: float) -> None:
         from leafwind.render.camera import zoom
 
-        self.gui.mouse_scroll_event(x_offset, y_offset)
+        self.imgui.get_io().add_mouse_wheel_event(float(x_offset), float(y_offset))
         if not self.imgui.get_io().want_capture_mouse:
             self.core.camera = zoom(self.core.camera, 0.9 ** y_offset)
 
