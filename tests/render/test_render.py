@@ -39,7 +39,9 @@ def _leaf_mask(r: Renderer, t: float, *, shadows: bool = True) -> np.ndarray:
         bare = r.render(t).astype(int)
     finally:
         r._vaos, r.shadows = saved_vaos, saved_sh
-    return np.abs(img - bare).sum(-1) > 30
+    # Rendering is deterministic, so any difference is the plant's: a low threshold keeps a
+    # leaf that happens to be as bright as the ground behind it.
+    return np.abs(img - bare).sum(-1) > 6
 
 
 @pytest.mark.parametrize("t", TIMES)
@@ -126,3 +128,33 @@ def test_lod_uses_cheap_lamina_far_away(gl, scene):
     assert r.stats.lod_leaves > 0
     near = Renderer(sc, size=(64, 48), ctx=gl, samples=0, shadow_size=256, lod_pixels=0)
     assert near.triangles_per_frame > r.triangles_per_frame
+
+
+def test_lamina_texture_is_the_geometry_modules(cpu, scene):
+    from leafwind.geometry import TextureFrame
+    from leafwind.geometry.texture import leaf_texture
+
+    frame = TextureFrame.around(scene.leaf_spec.outline)
+    for tex, side in ((cpu._texture, "upper"), (cpu._texture_lower, "lower")):
+        ref = leaf_texture(scene.leaf_spec.outline, side=side, resolution=512, frame=frame,
+                           rng=scene.config.seed)
+        got = np.frombuffer(tex.read(), dtype=np.uint8).reshape(ref.shape)
+        assert np.array_equal(got, ref)
+
+
+def test_back_faces_show_the_paler_lower_side(gl, scene):
+    # From below, the lamina's back faces: drawn from the lower side's texture, they are
+    # lighter than the same faces drawn from the upper side's.
+    cam = Camera(eye=(0.08, -0.5, 0.25), target=(0.08, 0.0, 0.0), fov=30)
+    r = Renderer(scene, size=SIZE, ctx=gl, camera=cam, samples=0, shadows=False,
+                 shadow_size=256)
+    two = r.render(1.0).astype(float)
+    lower, r._texture_lower = r._texture_lower, None  # one image: the shader's paling
+    try:
+        one = r.render(1.0).astype(float)
+    finally:
+        r._texture_lower = lower
+    leaf = _leaf_mask(r, 1.0, shadows=False)
+    assert leaf.sum() > 30
+    lum = [0.2126, 0.7152, 0.0722]
+    assert (two[leaf] @ lum).mean() > (one[leaf] @ lum).mean() + 2

@@ -27,10 +27,14 @@ from leafwind.geometry.uv import TextureFrame
 
 __all__ = ["leaf_texture", "texture_alpha"]
 
-# sRGB colours: (blade, secondary veins, midrib, margin).
+# sRGB colours: (blade, secondary veins, midrib, margin). Albedos, so they are judged as
+# reflectances: a measured leaf (the ColorChecker "foliage" patch) is (87, 108, 67), linear
+# (0.10, 0.15, 0.06). The upper side sits a little darker and greyer (less saturated,
+# R close to G); the glaucous underside is paler and greyer still, about 1.7x the upper's
+# reflectance (linear green 0.27), not the near-white a flat 40 %+ would read as in sun.
 _PALETTE = {
-    "upper": ((94, 113, 86), (132, 146, 104), (150, 158, 112), (102, 118, 78)),
-    "lower": ((160, 176, 150), (196, 202, 170), (206, 208, 176), (150, 164, 130)),
+    "upper": ((74, 96, 60), (112, 128, 86), (132, 142, 98), (82, 98, 56)),
+    "lower": ((126, 142, 114), (158, 166, 134), (168, 172, 140), (120, 134, 100)),
 }
 
 

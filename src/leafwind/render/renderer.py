@@ -173,7 +173,7 @@ class Renderer:
         tube = petiole_mesh(1.0, 1.0, 1.0, 10, 1)
         self._meshes = {k: self._upload(m) for k, m in
                         (("lamina", lam), ("lod", lod), ("petiole", pet), ("tube", tube))}
-        self._texture = self._leaf_texture(frame)
+        self._texture, self._texture_lower = self._leaf_textures(frame)
         # --- LOD split (static: the camera does not move during a render)
         self._lod_split(float(lod_pixels))
         # --- programs
@@ -223,9 +223,12 @@ class Renderer:
         ibo = self.ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         return _Mesh(vbo, ibo, mesh.triangle_count)
 
-    def _leaf_texture(self, frame: Any) -> Any:
-        from leafwind.render.texture import leaf_texture
+    def _leaf_textures(self, frame: Any) -> tuple[Any, Any | None]:
+        """The lamina's upper and lower side textures (geometry's, or the scene's file).
 
+        A texture file from the scene is one image for both sides: the lower side is then
+        ``None`` and the shader pales the upper image for back faces.
+        """
         path = getattr(getattr(getattr(self.scene, "config", None), "leaf", None), "texture", None)
         if path:
             from PIL import Image
@@ -235,8 +238,16 @@ class Renderer:
                 img = np.asarray(Image.open(full).convert("RGBA"))
             except OSError as exc:
                 raise RenderError(f"leaf.texture: cannot read {full}: {exc}") from None
-        else:
-            img = leaf_texture(self.spec, frame)
+            return self._gl_texture(img), None
+        from leafwind.geometry.texture import leaf_texture
+
+        # The glTF exporter paints the same leaf (same seed), so both show one leaf.
+        seed = getattr(getattr(self.scene, "config", None), "seed", 0)
+        sides = [leaf_texture(self.spec.outline, side=side, resolution=512, frame=frame,
+                              rng=seed) for side in ("upper", "lower")]
+        return self._gl_texture(sides[0]), self._gl_texture(sides[1])
+
+    def _gl_texture(self, img: NDArray) -> Any:
         tex = self.ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
         tex.build_mipmaps()
         tex.filter = (self._mgl().LINEAR_MIPMAP_LINEAR, self._mgl().LINEAR)
@@ -533,8 +544,11 @@ class Renderer:
             for pre, mix in (("u_leaf_", self._leaf_mix), ("u_twig_", self._twig_mix)):
                 for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
                     _u(prog, pre + name, tuple(val))
-        # Texture units: 0 leaf, 1 shadow, 2 noise, 3 channel info, 4 structural poses.
+        # Texture units: 0 leaf (upper side), 1 shadow, 2 noise, 3 channel info,
+        # 4 structural poses, 5-6 previous noise, 7 leaf lower side.
         _u(prog, "u_tex", 0)
+        _u(prog, "u_tex_lower", 7)
+        _u(prog, "u_two_sided", int(self._texture_lower is not None))
         _u(prog, "u_shadow", 1)
         _u(prog, "u_noise", 2)
         _u(prog, "u_chan", 3)
@@ -545,6 +559,7 @@ class Renderer:
 
     def _bind(self) -> None:
         self._texture.use(0)
+        (self._texture if self._texture_lower is None else self._texture_lower).use(7)
         self._shadow_tex.use(1)
         if self.motion == "gpu":
             self._noise_tex.use(2)

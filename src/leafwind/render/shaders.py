@@ -256,7 +256,9 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
 in vec4 v_light;
-uniform sampler2D u_tex;
+uniform sampler2D u_tex;        // upper (adaxial) side
+uniform sampler2D u_tex_lower;  // lower (abaxial) side, when u_two_sided
+uniform int u_two_sided;
 uniform int u_part;
 uniform vec3 u_color;
 out vec4 f_color;
@@ -267,14 +269,16 @@ void main() {
     vec3 L = u_sun_dir;
     vec3 col;
     if (u_part == 0) {
-        vec4 tex = texture(u_tex, v_uv);
+        bool upper = gl_FrontFacing;
+        // Both sides' images share one frame (uvs); the lower one only where it is seen.
+        vec4 tex = (upper || u_two_sided == 0) ? texture(u_tex, v_uv)
+                                               : texture(u_tex_lower, v_uv);
         if (tex.a < 0.5) discard;
         vec3 albedo = pow(tex.rgb, vec3(2.2));
-        bool upper = gl_FrontFacing;
         if (!upper) {
             n = -n;
-            // The abaxial side of Cornus walteri is pale, greyish green and matte.
-            albedo = mix(albedo, vec3(0.20, 0.27, 0.13), 0.55) * 1.25;
+            // One image for both sides: the abaxial side of Cornus walteri is paler.
+            if (u_two_sided == 0) albedo = mix(albedo, vec3(0.20, 0.27, 0.13), 0.55) * 1.25;
         }
         float ndl = dot(n, L);
         float vis = sun_visibility(v_light, u_penumbra, 0.0015);
