@@ -16,7 +16,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-SUITES = ["bench_noise", "bench_poses", "bench_render", "bench_export"]
+SUITES = ["bench_noise", "bench_poses", "bench_render", "bench_export", "bench_viewer"]
 
 
 def main() -> None:
