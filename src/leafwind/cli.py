@@ -325,6 +325,9 @@ def render_cmd(
                            motion=motion, poster=str(poster) if poster else None,
                            progress=progress)
     out = Console(highlight=False)
+    if res.motion_fallback is not None:
+        out.print(f"note: GPU motion cannot pose this rig ({res.motion_fallback}); "
+                  f"used CPU motion", markup=False)
     out.print(f"wrote {res.path} ({res.frames} frames, {res.size[0]}x{res.size[1]}, "
               f"{res.fps:g} fps) in {res.seconds:.1f} s ({res.frames / res.seconds:.1f} fps)")
     if res.poster is not None:

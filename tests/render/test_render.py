@@ -158,3 +158,34 @@ def test_back_faces_show_the_paler_lower_side(gl, scene):
     assert leaf.sum() > 30
     lum = [0.2126, 0.7152, 0.0722]
     assert (two[leaf] @ lum).mean() > (one[leaf] @ lum).mean() + 2
+
+
+def _nested_rig_scene(scene):
+    """A canopy whose first leaf hangs on a structural branch that bears twigs: a rig the
+    vertex shader cannot pose (a leaf-bearing branch with a leaf-bearing parent)."""
+    from leafwind.motion import Rig
+
+    sc = scene.with_(layout={"kind": "canopy", "count": 12})
+    rig = sc.rig
+    bi = rig.branch_index.copy()
+    bi[0] = int(rig.branches.parent[bi[0]])
+    sc.__dict__["rig"] = Rig(rig.branches, rig.leaves, bi, rig.attachment)
+    return sc
+
+
+def test_motion_used_says_where_the_motion_ran(gl, scene):
+    kw = dict(size=(32, 32), ctx=gl, samples=0, shadow_size=256)
+    gpu = Renderer(scene, motion="gpu", **kw)
+    assert (gpu.motion_used, gpu.motion_fallback) == ("gpu", None)
+    cpu = Renderer(scene, motion="cpu", **kw)
+    assert (cpu.motion_used, cpu.motion_fallback) == ("cpu", None)  # asked for: no fallback
+    nested = _nested_rig_scene(scene)
+    fb = Renderer(nested, motion="gpu", **kw)
+    assert fb.motion_used == "cpu"
+    assert "hangs on leaf-bearing branch" in fb.motion_fallback
+    assert fb.render(1.0).std() > 0
+    # A live update follows the new rig, both ways.
+    gpu.update_scene(nested)
+    assert gpu.motion_used == "cpu" and gpu.motion_fallback == fb.motion_fallback
+    gpu.update_scene(scene)
+    assert (gpu.motion_used, gpu.motion_fallback) == ("gpu", None)

@@ -95,3 +95,19 @@ def test_import_leafwind_does_not_import_moderngl():
             "assert 'moderngl' not in sys.modules, 'moderngl imported'; "
             "assert 'imageio_ffmpeg' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_render_says_when_gpu_motion_falls_back(tmp_path, gl, capsys, monkeypatch):
+    from leafwind.render import Renderer
+
+    out = tmp_path / "frames"
+    args = ["render", "-o", str(out) + "/", "--duration", "0.1", "--fps", "10",
+            "--size", "32x32", "--quality", "draft"]
+    assert main(args) == 0
+    assert "note:" not in capsys.readouterr().out
+    monkeypatch.setattr(Renderer, "_gpu_unsupported", lambda self: "a test rig")
+    assert main(args) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("note:")]
+    assert lines == ["note: GPU motion cannot pose this rig (a test rig); used CPU motion"]
+    assert main([*args, "--motion", "cpu"]) == 0  # asked for: nothing to say
+    assert "note:" not in capsys.readouterr().out

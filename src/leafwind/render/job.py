@@ -39,6 +39,9 @@ class RenderResult:
     seconds: float
     render_seconds: float
     poster: Path | None
+    #: Where the motion was evaluated ("gpu" or "cpu"), and why GPU motion fell back.
+    motion: str = "gpu"
+    motion_fallback: str | None = None
 
 
 def render_video(scene: Any, output: str | os.PathLike[str], *, duration: float | None = None,
@@ -105,4 +108,4 @@ def render_video(scene: Any, output: str | os.PathLike[str], *, duration: float 
         Image.fromarray(np.ascontiguousarray(keep)).save(buf, format="PNG", optimize=True)
         poster_path = write_bytes_atomic(poster, buf.getvalue())
     return RenderResult(Path(output), n, size, fps, time.perf_counter() - t0, t_render,
-                        poster_path)
+                        poster_path, r.motion_used, r.motion_fallback)

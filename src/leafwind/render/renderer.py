@@ -97,7 +97,10 @@ class Renderer:
     samples : int
         MSAA samples (clamped to what the driver offers; 0 or 1 for none).
     motion : {"gpu", "cpu"}
-        Where the motion is evaluated (see the module docstring).
+        Where the motion is evaluated (see the module docstring). ``"gpu"`` falls back to
+        the CPU for rigs the vertex shader cannot pose (a branch hanging on a leaf-bearing
+        branch, or drives with different gust delays); :attr:`motion_used` says which ran
+        and :attr:`motion_fallback` why.
     shadows : bool
         Sun shadow map (soft, PCF).
     shadow_size : int
@@ -139,11 +142,11 @@ class Renderer:
         self.samples = max(0, min(int(samples), int(ctx.max_samples))) if samples > 1 else 0
         self.shadows = bool(shadows)
         self.stats = _Stats()
-        self.motion = motion
         self._wanted_motion = motion
+        #: Why GPU motion was asked for but not used (None when it was, or was not asked).
+        self.motion_fallback: str | None = None
+        self._choose_motion()
         self._lod_pixels = float(lod_pixels)
-        if motion == "gpu" and not self._gpu_supported():
-            self.motion = "cpu"
         # --- targets
         self._color_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
         self._depth_rb = ctx.depth_renderbuffer((w, h), samples=self.samples)
@@ -204,18 +207,41 @@ class Renderer:
                           far=max(100.0, 200 * span))
         return frame_bounds(self.bounds, aspect=aspect)
 
-    def _gpu_supported(self) -> bool:
+    def _gpu_unsupported(self) -> str | None:
+        """Why the vertex shader cannot pose this rig (None: it can)."""
         br = self.rig.branches
         bearing = np.zeros(len(br), dtype=bool)
         bearing[np.unique(self.rig.branch_index)] = True
         par = br.parent
         # A leaf-bearing branch's parent, and every structural branch's parent, must be
         # structural (or the world): then the CPU poses a bounded set of branches.
-        ok_twig = np.all((par[bearing] < 0) | ~bearing[np.maximum(par[bearing], 0)])
-        ok_struct = np.all((par[~bearing] < 0) | ~bearing[np.maximum(par[~bearing], 0)])
+        bad = np.flatnonzero((par >= 0) & bearing[np.maximum(par, 0)])
+        if bad.size:
+            b = int(bad[0])
+            kind = "leaf-bearing" if bearing[b] else "structural"
+            return (f"{kind} branch {b} hangs on leaf-bearing branch {int(par[b])} "
+                    f"({bad.size} such branches)")
         drives = self.rig.leaves.drives
-        same_delay = all(np.array_equal(d.delay, drives[0].delay) for d in drives)
-        return bool(ok_twig and ok_struct and same_delay)
+        if not all(np.array_equal(d.delay, drives[0].delay) for d in drives):
+            return "the leaves' X, Y and R drives have different gust delays"
+        return None
+
+    def _choose_motion(self) -> None:
+        self.motion = self._wanted_motion
+        self.motion_fallback = None
+        if self.motion == "gpu":
+            self.motion_fallback = self._gpu_unsupported()
+            if self.motion_fallback is not None:
+                self.motion = "cpu"
+
+    @property
+    def motion_used(self) -> str:
+        """Where the motion is evaluated now: ``"gpu"`` or ``"cpu"``.
+
+        ``"cpu"`` when asked for, or when GPU motion was asked for but the rig is one the
+        vertex shader cannot pose; :attr:`motion_fallback` then says why.
+        """
+        return self.motion
 
     def _upload(self, mesh: Any) -> _Mesh:
         data = np.concatenate([mesh.positions, mesh.normals, mesh.uvs], axis=1)
@@ -651,9 +677,7 @@ class Renderer:
         self.n_leaves = len(self.rig.leaves)
         self.bounds = scene_bounds(scene)
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
-        self.motion = self._wanted_motion
-        if self.motion == "gpu" and not self._gpu_supported():
-            self.motion = "cpu"
+        self._choose_motion()
         for kind in (("leaf", "twig", "static") if self.motion == "gpu" else ("static",)):
             for shadow in (False, True):
                 if (kind, shadow) not in self._progs:
