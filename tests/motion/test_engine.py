@@ -3,8 +3,19 @@
 import numpy as np
 import pytest
 
-from leafwind.motion import ChannelDrive, Wind, build_rig, canopy, twig
-from leafwind.motion.engine import DriveReader, branch_entries
+from leafwind.errors import MotionError
+from leafwind.motion import (
+    BranchSet,
+    ChannelDrive,
+    Rig,
+    Wind,
+    build_rig,
+    canopy,
+    single_leaf,
+    twig,
+)
+from leafwind.motion._kernels import get_kernels
+from leafwind.motion.engine import DriveReader, WorldPoseEngine, branch_entries
 from leafwind.noise import NoiseChannel, loop_interp
 from leafwind.noise.interp import loop_cubic_coeffs
 
@@ -71,3 +82,93 @@ def test_world_many_frames_chunks_over_time():
     rig = build_rig(twig(rng=0), rng=0)  # few leaves, many frames: chunks split the frames
     t = np.arange(20_000) / 60.0
     assert np.allclose(rig.world(t), rig.poses(t).world, atol=1e-12)
+
+
+# --------------------------------------------------------------- compiled kernels
+needs_jit = pytest.mark.skipif(get_kernels() is None, reason="numba unavailable or disabled")
+
+
+@needs_jit
+@pytest.mark.parametrize("wind", [Wind.preset("breeze"), Wind.preset("gale", sync=0.4),
+                                  Wind.preset("calm", gustiness=0.0),
+                                  Wind.preset("breeze", sync=1.0, gustiness=0.0)])
+@pytest.mark.parametrize("layout", [canopy(300, rng=5), twig(rng=1), single_leaf()])
+def test_jit_and_numpy_paths_match_poses(layout, wind):
+    rig = build_rig(layout, wind=wind, rng=2)
+    t = np.concatenate([np.arange(7) / 30.0 - 5.0, [123.456, 1e3 + 0.1]])
+    ref = rig.poses(t)
+    fast = WorldPoseEngine(rig, jit=True)
+    slow = WorldPoseEngine(rig, jit=False)
+    assert fast.jit and not slow.jit
+    w_fast, w_slow = fast.world(t), slow.world(t)
+    assert np.allclose(w_fast, ref.world, atol=1e-12, rtol=0)
+    assert np.allclose(w_slow, ref.world, atol=1e-12, rtol=0)
+    assert np.allclose(w_fast, w_slow, atol=1e-12, rtol=0)
+    nb = len(rig.branches)
+    assert np.allclose(fast.branch_world(t), ref.branch[:, :, :3, :].reshape(nb, t.size, 12),
+                       atol=1e-12, rtol=0)
+    assert np.allclose(slow.branch_world(t), fast.branch_world(t), atol=1e-12, rtol=0)
+
+
+@needs_jit
+def test_jit_threads_blocks_and_outputs():
+    rig = build_rig(canopy(1000, rng=0), wind=Wind.preset("breeze"), rng=0)
+    t = np.arange(70) / 30.0  # 70 000 leaf-frames: threaded, blocks cross leaf boundaries
+    ref = rig.poses(t).world
+    for threads in (1, 3):
+        assert np.allclose(WorldPoseEngine(rig, threads=threads).world(t), ref, atol=1e-12)
+    eng = WorldPoseEngine(rig, jit=True)
+    # A strided (non-contiguous) output, and precomputed branch poses.
+    big = np.full((rig.leaves.n, 2 * t.size, 4, 4), np.nan)
+    view = big[:, ::2]
+    assert eng.world(t, out=view) is view
+    assert np.allclose(view, ref, atol=1e-12)
+    assert np.all(np.isnan(big[:, 1::2]))
+    branch = rig.branches.poses(t)
+    assert np.allclose(eng.world(t, branch=branch), ref, atol=1e-12)
+
+
+@needs_jit
+def test_jit_static_branches():
+    rig = build_rig(twig(rng=3), rng=3)
+    br = rig.branches
+    static = BranchSet(br.parent, br.rest_world, br.length, br.thickness)
+    rig2 = Rig(static, rig.leaves, rig.branch_index, rig.attachment)
+    t = np.arange(5) / 10.0
+    assert np.allclose(WorldPoseEngine(rig2, jit=True).world(t), rig2.poses(t).world,
+                       atol=1e-12)
+
+
+@needs_jit
+def test_jit_sincos_matches_libm():
+    from leafwind.motion import _kernels
+
+    k = get_kernels()
+    g = np.random.default_rng(0)
+    quarter = np.pi / 4 * np.arange(-80, 81)  # quadrant boundaries, both sides
+    x = np.concatenate([g.uniform(-1.0, 1.0, 5000), g.uniform(-40.0, 40.0, 5000),
+                        quarter, np.nextafter(quarter, 0.0), np.nextafter(quarter, 9.0),
+                        [0.0, -0.0, 1e-300]])
+    s, c = np.empty_like(x), np.empty_like(x)
+    k["sincos"](x, s, c)
+    assert np.allclose(s, np.sin(x), atol=4e-16, rtol=0)
+    assert np.allclose(c, np.cos(x), atol=4e-16, rtol=0)
+    # A block with a huge angle falls back to libm for the whole block.
+    y = np.array([0.3, 2e6, -7.0])
+    s, c = np.empty_like(y), np.empty_like(y)
+    _kernels._sincos_block(y, s, c, y.size)
+    assert np.allclose(s, np.sin(y), atol=1e-15) and np.allclose(c, np.cos(y), atol=1e-15)
+
+
+def test_no_jit_env_forces_numpy(monkeypatch):
+    from leafwind.motion import _kernels
+
+    monkeypatch.setenv("LEAFWIND_NO_JIT", "1")
+    monkeypatch.setattr(_kernels, "_compiled", _kernels._UNSET)
+    rig = build_rig(twig(rng=0), rng=0)
+    eng = WorldPoseEngine(rig)
+    assert not eng.jit
+    with pytest.raises(MotionError, match="numba"):
+        WorldPoseEngine(rig, jit=True)
+    t = np.arange(4) / 30.0
+    assert np.allclose(eng.world(t), rig.poses(t).world, atol=1e-12)

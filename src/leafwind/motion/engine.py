@@ -17,6 +17,14 @@ define, up to float rounding:
 
 ``trig="single"`` evaluates sin/cos in float32 (about 6e-8 absolute error, so the
 transforms are rigid to ~1e-7); ``"double"`` (the default) keeps float64 throughout.
+
+Where numba is available (a core dependency) the work runs in compiled kernels instead
+(:mod:`leafwind.motion._kernels`, compiled on first use): one fused loop over leaves ×
+frames for the leaves and one over branches × frames for the sway and hierarchy, reading
+the same precomputed cubic coefficients and writing each 4×4 once. Their sin/cos is
+float64-accurate for either ``trig``. ``jit=False`` or ``LEAFWIND_NO_JIT=1`` keeps the
+numpy path above; both agree with :meth:`~leafwind.motion.hierarchy.Rig.poses` to float
+rounding.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from leafwind.errors import MotionError
 __all__ = ["DriveReader", "WorldPoseEngine", "branch_entries", "compose34"]
 
 _CHUNK = 8192  # elements (leaves × frames) per chunk: the temporaries stay in L2
+_JIT_THREAD_MIN = 1 << 16  # leaf-frames below which the compiled kernel runs in one thread
 
 
 def _channel_rate(ch: Any) -> float:
@@ -176,6 +185,78 @@ def _rot_right(m: list, i: int, j: int, c: NDArray, s: NDArray) -> None:
         m[3 * r + i], m[3 * r + j] = new_a, new_b
 
 
+class _PackedDrives:
+    """Several drives (one per axis) as the flat arrays the compiled kernels read.
+
+    Per axis ``k`` and leaf ``i``: ``base[k, i]``, ``size[k, i]`` (the segment table of its
+    bank channel inside ``coef``), ``rate[k, i]`` (samples/s) and ``off[k, i]`` (samples);
+    the gust's ``gbase[k]``, ``gsize[k]``, ``grate[k]`` and per-leaf ``goff[k, i]``. The
+    mixing weights are folded into the coefficients, as in :class:`DriveReader`.
+    """
+
+    def __init__(self, drives: tuple) -> None:
+        from leafwind.noise.interp import loop_cubic_coeffs
+
+        na = len(drives)
+        n = len(drives[0])
+        tables: list[NDArray] = []
+        start = 0
+
+        def add(ch: Any, w: float) -> int:
+            nonlocal start
+            c = loop_cubic_coeffs(ch.table) * w
+            tables.append(c)
+            s0, start = start, start + c.shape[0]
+            return s0
+
+        self.base = np.zeros((na, n), dtype=np.int64)
+        self.size = np.ones((na, n), dtype=np.int64)
+        self.rate = np.zeros((na, n))
+        self.off = np.zeros((na, n))
+        self.gbase = np.zeros(na, dtype=np.int64)
+        self.gsize = np.ones(na, dtype=np.int64)
+        self.grate = np.zeros(na)
+        self.goff = np.zeros((na, n))
+        self.has_gust = np.zeros(na, dtype=np.bool_)
+        self.readers = [DriveReader(d) for d in drives]
+        sizes_all = []
+        for k, d in enumerate(drives):
+            g, s = d.gust_weight, d.common_weight
+            w_own = (1.0 - g) * (1.0 - s)
+            starts = np.array([add(ch, w_own) for ch in d.bank], dtype=np.int64)
+            sizes = np.array([ch.table.shape[-1] for ch in d.bank], dtype=np.int64)
+            rates = np.array([_channel_rate(ch) for ch in d.bank])
+            phases = np.array([float(ch.phase) for ch in d.bank])
+            self.base[k] = starts[d.index]
+            self.size[k] = sizes[d.index]
+            self.rate[k] = rates[d.index]
+            self.off[k] = (d.offset + phases[d.index]) * self.rate[k]
+            sizes_all.append(sizes)
+            if g > 0.0:
+                self.has_gust[k] = True
+                self.gbase[k] = add(d.gust, g)
+                self.gsize[k] = d.gust.table.shape[-1]
+                self.grate[k] = _channel_rate(d.gust)
+                self.goff[k] = (-d.delay + float(d.gust.phase)) * self.grate[k]
+                sizes_all.append(self.gsize[k:k + 1])
+        self.coef = np.ascontiguousarray(np.concatenate(tables))
+        allsz = np.concatenate(sizes_all)
+        self.pow2 = bool(np.all(allsz & (allsz - 1) == 0))
+
+    def common(self, t: NDArray) -> NDArray:
+        """The weighted common term of every axis at ``t``: ``(axes, T)``."""
+        out = np.zeros((len(self.readers), t.size))
+        for k, r in enumerate(self.readers):
+            c = r.common_values(t)
+            if c is not None:
+                out[k] = c
+        return out
+
+    def args(self, t: NDArray) -> tuple:
+        return (self.coef, self.base, self.size, self.rate, self.off, self.gbase, self.gsize,
+                self.grate, self.goff, self.has_gust, self.common(t), self.pow2)
+
+
 class WorldPoseEngine:
     """World poses of a rig's leaves, ``world(t) = branch(t) · attachment · local(t)``.
 
@@ -193,11 +274,14 @@ class WorldPoseEngine:
         Worker threads over chunks (numpy releases the GIL in its loops). Default: the
         number of CPUs, at most 8.
     chunk : int
-        Elements (leaves × frames) per chunk.
+        Elements (leaves × frames) per chunk (numpy path).
+    jit : bool, optional
+        Use the compiled kernels (default: when numba is available and ``LEAFWIND_NO_JIT``
+        is not set); False forces the numpy path.
     """
 
     def __init__(self, rig: Any, *, trig: str = "double", threads: int | None = None,
-                 chunk: int = _CHUNK) -> None:
+                 chunk: int = _CHUNK, jit: bool | None = None) -> None:
         if trig not in ("double", "single"):
             raise MotionError(f"trig must be 'double' or 'single', got {trig!r}")
         self.rig = rig
@@ -212,6 +296,51 @@ class WorldPoseEngine:
         att = np.asarray(rig.attachment, dtype=np.float64)
         self.att = np.ascontiguousarray(att[:, :3, :].reshape(-1, 12).T)  # (12, L)
         self.branch_index = rig.branch_index
+        self._kernels = None
+        if jit is not False:
+            from leafwind.motion._kernels import get_kernels
+
+            self._kernels = get_kernels()
+            if jit and self._kernels is None:
+                raise MotionError("jit=True needs numba (and LEAFWIND_NO_JIT unset)")
+        if self._kernels is not None:
+            self._leaf_pack = _PackedDrives(lv.drives)
+            self._amp = np.ascontiguousarray(np.stack([lv.wx, lv.wy, lv.wr, lv.dx, lv.dy, lv.a]))
+            self._att12 = np.ascontiguousarray(self.att.T)  # (L, 12)
+            self._bidx = self.branch_index.astype(np.int64)
+            br = rig.branches
+            nb = len(br)
+            self._rest12 = np.ascontiguousarray(br.rest[:, :3, :].reshape(nb, 12))
+            self._parent = br.parent.astype(np.int64)
+            self._bamp = np.ascontiguousarray(br.amplitude.T)  # (2, B)
+            self._branch_pack = None if br.drives is None else _PackedDrives(br.drives)
+
+    @property
+    def jit(self) -> bool:
+        """Whether the compiled kernels do the work."""
+        return self._kernels is not None
+
+    def branch_world(self, times: ArrayLike) -> NDArray[np.float64]:
+        """World transforms of every branch as ``(B, T, 12)`` (rows 0-2 of each 4×4)."""
+        t = np.asarray(times, dtype=np.float64)
+        if self._kernels is None:
+            return np.ascontiguousarray(
+                np.moveaxis(branch_entries(self.rig.branches, t,
+                                           single=self.trig == "single"), 0, 2).swapaxes(0, 1))
+        nb = self._parent.size
+        out = np.empty((nb, t.size, 12))
+        if self._branch_pack is None:  # no sway: rest frames composed down the tree
+            z = np.zeros((2, nb))
+            zi = np.zeros((2, nb), dtype=np.int64)
+            args = (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros(2, dtype=np.int64),
+                    np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros(2, dtype=np.bool_),
+                    np.zeros((2, t.size)), True)
+            amp = z
+        else:
+            amp = self._bamp
+            args = self._branch_pack.args(t)
+        self._kernels["branches"](t, *args, amp, self._rest12, self._parent, out)
+        return out
 
     def world(self, times: ArrayLike, *, out: NDArray | None = None,
               branch: NDArray | None = None) -> NDArray[np.float64]:
@@ -227,6 +356,8 @@ class WorldPoseEngine:
             out = np.empty(shape)
         elif out.shape != shape or out.dtype != np.float64:
             raise MotionError(f"out must be float64 of shape {shape}, got {out.dtype} {out.shape}")
+        if self._kernels is not None:
+            return self._world_jit(t, out, branch)
         if branch is None:
             bc = branch_entries(self.rig.branches, t, single=self.trig == "single")
         else:
@@ -249,6 +380,32 @@ class WorldPoseEngine:
         else:
             for job in jobs:
                 work(job)
+        return out
+
+    def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
+        if branch is None:
+            bw = self.branch_world(t)
+        elif branch.ndim == 3:  # already (B, T, 12)
+            bw = branch
+        else:
+            nb = branch.shape[0]
+            bw = np.ascontiguousarray(branch[:, :, :3, :].reshape(nb, t.size, 12))
+        if not out.flags.c_contiguous:
+            tmp = np.empty(out.shape)
+            self._world_jit(t, tmp, np.asarray(bw))
+            np.copyto(out, tmp)
+            return out
+        args = (t, *self._leaf_pack.args(t), self._amp, self._att12, self._bidx, bw, out)
+        kern = self._kernels["leaves"]  # type: ignore[index]
+        n = self.n
+        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
+        if parts <= 1:
+            kern(0, n, *args)
+            return out
+        edges = np.linspace(0, n, parts + 1).astype(np.int64)
+        with ThreadPoolExecutor(parts) as pool:
+            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
+                          range(parts)))
         return out
 
     def _chunk(self, sl: slice, t: NDArray, bc: NDArray, commons: list, out: NDArray) -> None:

@@ -1,0 +1,317 @@
+"""Compiled kernels of the world-pose update (numba), used by :mod:`.engine`.
+
+One fused loop over leaves × frames: per leaf-frame the three noise drives are read (own
+bank channel and travelling gust as cubic gathers with the mixing weights folded into the
+coefficients, plus the per-frame common term), eqs. (9)-(13) applied, the three axis
+rotations applied to the attachment's columns, the result composed with the branch's
+world pose and the 4×4 written straight into the output; no temporaries. The branches
+get the same treatment (sway, then the hierarchy in parent-first order).
+
+sin/cos are evaluated together by a Cody–Waite reduction to [−π/4, π/4] and fdlibm's
+kernel polynomials (error below 2 ulp for the bounded angles here; ``math.sin``/``cos``
+beyond |x| > 1e5), which is several times cheaper than two libm calls.
+
+Like :mod:`leafwind.noise._kernels`, numba is imported (and the kernels compiled, with an
+on-disk cache) on first use only; ``LEAFWIND_NO_JIT=1`` or a missing numba leaves the
+numpy engine in charge. The two paths agree to float rounding (~1e-15), not bit for bit:
+a test checks both against :meth:`leafwind.motion.Rig.poses`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+__all__ = ["get_kernels"]
+
+_PIO2_1 = 1.57079632673412561417e00  # first 33 bits of π/2
+_PIO2_1T = 6.07710050650619224932e-11  # π/2 − _PIO2_1
+_INV_PIO2 = 6.36619772367581382433e-01
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+def _sincos(x):  # pragma: no cover - compiled by numba
+    if abs(x) > 1e5:
+        return math.sin(x), math.cos(x)
+    k = math.floor(x * _INV_PIO2 + 0.5)
+    r = (x - k * _PIO2_1) - k * _PIO2_1T
+    z = r * r
+    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    q = int(k) & 3
+    if q == 0:
+        return s, c
+    if q == 1:
+        return c, -s
+    if q == 2:
+        return -s, -c
+    return -c, s
+
+
+def _cubic(coef, base, mask, size, pow2, u):  # pragma: no cover - compiled by numba
+    fl = math.floor(u)
+    f = u - fl
+    i = int(fl)
+    if pow2:
+        i &= mask
+    else:
+        i %= size
+    j = base + i
+    return ((coef[j, 3] * f + coef[j, 2]) * f + coef[j, 1]) * f + coef[j, 0]
+
+
+_BLK = 128  # leaf-frames per block: the angles of a block live in a small L1 scratch
+
+
+def _sincos_block(x, s, c, m):  # pragma: no cover - compiled by numba
+    """``s[j], c[j] = sin(x[j]), cos(x[j])`` for ``j < m``: branch-free, so it vectorises."""
+    big = 0.0
+    for j in range(m):
+        big = max(big, abs(x[j]))
+    if big > 1e5:
+        for j in range(m):
+            s[j] = math.sin(x[j])
+            c[j] = math.cos(x[j])
+        return
+    for j in range(m):
+        xj = x[j]
+        k = math.floor(xj * _INV_PIO2 + 0.5)
+        r = (xj - k * _PIO2_1) - k * _PIO2_1T
+        z = r * r
+        sn = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+        cs = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (
+            _C5 + z * _C6)))))
+        q = k - 4.0 * math.floor(k * 0.25)  # quadrant 0, 1, 2 or 3, as a float
+        swap = (q == 1.0) | (q == 3.0)
+        s0 = cs if swap else sn
+        c0 = sn if swap else cs
+        s[j] = -s0 if q >= 2.0 else s0
+        c[j] = -c0 if (q == 1.0) | (q == 2.0) else c0
+
+
+def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff, has_gust,
+            common, pow2, amp, att, bidx, bw, out):  # pragma: no cover - compiled by numba
+    """World poses of leaves ``lo:hi`` into ``out`` (L, T, 4, 4).
+
+    Per axis k (X, Y, R): own read ``coef[base[k, i] + seg]`` at ``t·rate[k, i] + off[k, i]``
+    (samples), gust read (if ``has_gust[k]``) at ``t·grate[k] + goff[k, i]``, plus
+    ``common[k, f]``. ``amp`` (6, L): WX WY WR DX DY a. ``att`` (L, 12): attachment rows
+    0-2. ``bw`` (B, T, 12): branch world rows 0-2.
+
+    The (leaf, frame) pairs run in blocks of ``_BLK`` (leaf-major, so a block spans whole
+    or partial frame runs of consecutive leaves): noise and angles first (gathers), then
+    every sin/cos of the block in one vectorised loop, then rotations, composition and
+    the stores.
+    """
+    nt = times.size
+    blk = _BLK
+    ang = np.zeros(3 * blk)
+    sn = np.zeros(3 * blk)
+    cs = np.zeros(3 * blk)
+    disp = np.zeros(2 * blk)
+    gx, gy, gr = has_gust[0], has_gust[1], has_gust[2]
+    gbx, gby, gbr = gbase[0], gbase[1], gbase[2]
+    gzx, gzy, gzr = gsize[0], gsize[1], gsize[2]
+    gmx, gmy, gmr = gzx - 1, gzy - 1, gzr - 1
+    grx, gry, grr = grate[0], grate[1], grate[2]
+    total = (hi - lo) * nt
+    i0 = lo
+    f0 = 0
+    done = 0
+    while done < total:
+        m = min(blk, total - done)
+        # Pass 1: noise, eqs. (9)-(13).
+        i = i0
+        f = f0
+        j = 0
+        while j < m:
+            fe = min(nt, f + m - j)
+            bx0, by0, br0 = base[0, i], base[1, i], base[2, i]
+            zx, zy, zr = size[0, i], size[1, i], size[2, i]
+            mx, my, mr = zx - 1, zy - 1, zr - 1
+            rx, ry, rr = rate[0, i], rate[1, i], rate[2, i]
+            ox, oy, orr = off[0, i], off[1, i], off[2, i]
+            gox, goy, gor = goff[0, i], goff[1, i], goff[2, i]
+            wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
+            dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
+            for ff in range(f, fe):
+                t = times[ff]
+                nx = _cubic(coef, bx0, mx, zx, pow2, t * rx + ox) + common[0, ff]
+                ny = _cubic(coef, by0, my, zy, pow2, t * ry + oy) + common[1, ff]
+                nr = _cubic(coef, br0, mr, zr, pow2, t * rr + orr) + common[2, ff]
+                if gx:
+                    nx += _cubic(coef, gbx, gmx, gzx, pow2, t * grx + gox)
+                if gy:
+                    ny += _cubic(coef, gby, gmy, gzy, pow2, t * gry + goy)
+                if gr:
+                    nr += _cubic(coef, gbr, gmr, gzr, pow2, t * grr + gor)
+                jj = j + ff - f
+                thx = wx * nx                        # (9)
+                ang[jj] = wy * ny                    # (10)
+                ang[blk + jj] = thx
+                ang[2 * blk + jj] = wr * nr + a * thx   # (13)
+                disp[jj] = dx * nx                   # (11)
+                disp[blk + jj] = dy * ny             # (12)
+            j += fe - f
+            f = fe
+            if f == nt:
+                f = 0
+                i += 1
+        # Pass 2: every sin/cos of the block.
+        _sincos_block(ang, sn, cs, 3 * blk)
+        # Pass 3: attachment · T(SX, SY, 0) · R_Y · R_X · R_Z, by columns (R_Y mixes z, x;
+        # R_X mixes y, z; R_Z mixes x, y), then branch · that, stored.
+        i = i0
+        f = f0
+        j = 0
+        while j < m:
+            fe = min(nt, f + m - j)
+            a00, a01, a02, a03 = att[i, 0], att[i, 1], att[i, 2], att[i, 3]
+            a10, a11, a12, a13 = att[i, 4], att[i, 5], att[i, 6], att[i, 7]
+            a20, a21, a22, a23 = att[i, 8], att[i, 9], att[i, 10], att[i, 11]
+            bb = bw[bidx[i]]
+            o = out[i]
+            for ff in range(f, fe):
+                jj = j + ff - f
+                sy_, cy_ = sn[jj], cs[jj]
+                sx_, cx_ = sn[blk + jj], cs[blk + jj]
+                sr_, cr_ = sn[2 * blk + jj], cs[2 * blk + jj]
+                sxd = disp[jj]
+                syd = disp[blk + jj]
+                m00 = a00 * cy_ - a02 * sy_
+                m02 = a02 * cy_ + a00 * sy_
+                m10 = a10 * cy_ - a12 * sy_
+                m12 = a12 * cy_ + a10 * sy_
+                m20 = a20 * cy_ - a22 * sy_
+                m22 = a22 * cy_ + a20 * sy_
+                m01 = a01 * cx_ + m02 * sx_
+                m02 = m02 * cx_ - a01 * sx_
+                m11 = a11 * cx_ + m12 * sx_
+                m12 = m12 * cx_ - a11 * sx_
+                m21 = a21 * cx_ + m22 * sx_
+                m22 = m22 * cx_ - a21 * sx_
+                n00 = m00 * cr_ + m01 * sr_
+                n01 = m01 * cr_ - m00 * sr_
+                n10 = m10 * cr_ + m11 * sr_
+                n11 = m11 * cr_ - m10 * sr_
+                n20 = m20 * cr_ + m21 * sr_
+                n21 = m21 * cr_ - m20 * sr_
+                v0 = a00 * sxd + a01 * syd + a03
+                v1 = a10 * sxd + a11 * syd + a13
+                v2 = a20 * sxd + a21 * syd + a23
+                q = bb[ff]
+                w = o[ff]
+                for r in range(3):
+                    q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
+                    w[r, 0] = q0 * n00 + q1 * n10 + q2 * n20
+                    w[r, 1] = q0 * n01 + q1 * n11 + q2 * n21
+                    w[r, 2] = q0 * m02 + q1 * m12 + q2 * m22
+                    w[r, 3] = q0 * v0 + q1 * v1 + q2 * v2 + q3
+                w[3, 0] = 0.0
+                w[3, 1] = 0.0
+                w[3, 2] = 0.0
+                w[3, 3] = 1.0
+            j += fe - f
+            f = fe
+            if f == nt:
+                f = 0
+                i += 1
+        i0 = i
+        f0 = f
+        done += m
+
+
+def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, has_gust,
+              common, pow2, amp, rest, parent, out):  # pragma: no cover - compiled by numba
+    """World poses of every branch, ``out`` (B, T, 12): rest · R_Y(φY) · R_X(φX), composed
+    with the parent's (parents come first). Axis 0 = X sway, 1 = Y; ``amp`` (2, B)."""
+    nb = parent.size
+    nt = times.size
+    for b in range(nb):
+        p = parent[b]
+        a00, a01, a02, a03 = rest[b, 0], rest[b, 1], rest[b, 2], rest[b, 3]
+        a10, a11, a12, a13 = rest[b, 4], rest[b, 5], rest[b, 6], rest[b, 7]
+        a20, a21, a22, a23 = rest[b, 8], rest[b, 9], rest[b, 10], rest[b, 11]
+        for f in range(nt):
+            t = times[f]
+            nx = _cubic(coef, base[0, b], size[0, b] - 1, size[0, b], pow2,
+                        t * rate[0, b] + off[0, b]) + common[0, f]
+            ny = _cubic(coef, base[1, b], size[1, b] - 1, size[1, b], pow2,
+                        t * rate[1, b] + off[1, b]) + common[1, f]
+            if has_gust[0]:
+                nx += _cubic(coef, gbase[0], gsize[0] - 1, gsize[0], pow2,
+                             t * grate[0] + goff[0, b])
+            if has_gust[1]:
+                ny += _cubic(coef, gbase[1], gsize[1] - 1, gsize[1], pow2,
+                             t * grate[1] + goff[1, b])
+            sy_, cy_ = _sincos(amp[1, b] * ny)
+            sx_, cx_ = _sincos(amp[0, b] * nx)
+            m00 = a00 * cy_ - a02 * sy_
+            m02 = a02 * cy_ + a00 * sy_
+            m10 = a10 * cy_ - a12 * sy_
+            m12 = a12 * cy_ + a10 * sy_
+            m20 = a20 * cy_ - a22 * sy_
+            m22 = a22 * cy_ + a20 * sy_
+            m01 = a01 * cx_ + m02 * sx_
+            m02 = m02 * cx_ - a01 * sx_
+            m11 = a11 * cx_ + m12 * sx_
+            m12 = m12 * cx_ - a11 * sx_
+            m21 = a21 * cx_ + m22 * sx_
+            m22 = m22 * cx_ - a21 * sx_
+            o = out[b, f]
+            if p < 0:
+                o[0], o[1], o[2], o[3] = m00, m01, m02, a03
+                o[4], o[5], o[6], o[7] = m10, m11, m12, a13
+                o[8], o[9], o[10], o[11] = m20, m21, m22, a23
+            else:
+                q = out[p, f]
+                for r in range(3):
+                    q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
+                    o[4 * r] = q0 * m00 + q1 * m10 + q2 * m20
+                    o[4 * r + 1] = q0 * m01 + q1 * m11 + q2 * m21
+                    o[4 * r + 2] = q0 * m02 + q1 * m12 + q2 * m22
+                    o[4 * r + 3] = q0 * a03 + q1 * a13 + q2 * a23 + q3
+
+
+def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
+    for i in range(x.size):
+        s[i], c[i] = _sincos(x[i])
+
+
+_HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_sincos_block": _sincos_block}
+_UNSET = object()
+_compiled: object = _UNSET
+
+
+def _compile():
+    if os.environ.get("LEAFWIND_NO_JIT", "") not in ("", "0"):
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    opts = {"cache": True, "nogil": True, "error_model": "numpy"}
+    # The helpers are compiled first and rebound in this module's globals, so that the
+    # kernels (typed lazily, on their first call) see the compiled versions.
+    glb = globals()
+    for name, fn in _HELPERS.items():
+        glb[name] = numba.njit(**opts)(fn)
+    return {
+        "leaves": numba.njit(**opts)(_leaves),
+        "branches": numba.njit(**opts)(_branches),
+        "sincos": numba.njit(**opts)(_sincos_array),
+    }
+
+
+def get_kernels() -> dict | None:
+    """The compiled kernels (compiled on first call), or None without numba / with
+    ``LEAFWIND_NO_JIT=1``."""
+    global _compiled
+    if _compiled is _UNSET:
+        _compiled = _compile()
+    return _compiled  # type: ignore[return-value]
