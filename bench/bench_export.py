@@ -4,9 +4,16 @@ For procedural canopies of n leaves, 2 s of keys at 30 fps (61 keys): the time t
 whole ``.glb`` in memory (baking, quaternions, packing, JSON; the leaf texture at 64 px so
 that it does not dominate small scenes), with and without key reduction, against
 ``Scene.poses`` at the same times (the floor: the export computes those transforms and more).
+
+The ``export_mem`` row: a 2,000-leaf canopy over the default 10 s at 30 fps (301 keys),
+with the peak of Python/numpy allocations during the export (tracemalloc, a separate run
+from the timed one) as a ratio to the file's size: the leaves are baked in chunks, so the
+peak is the output (held about twice while the file is joined) plus a bounded working set.
 """
 
 from __future__ import annotations
+
+import tracemalloc
 
 from bench._timing import interleaved_min
 from leafwind.export.gltf import gltf_bytes, key_times
@@ -38,5 +45,30 @@ def run(quick: bool = False) -> list[dict]:
                 "us_per_leaf_key": 1e6 * best[name] / leaf_keys,
                 "x_poses": best[name] / best["poses"],
                 "MB": sizes_mb[None if name == "export" else 1e-4],
+                "peak_MB": None, "x_file": None,
             })
+    rows.append(_memory_row(2_000, 10.0, 30.0))
     return rows
+
+
+def _memory_row(n: int, duration: float, fps: float) -> dict:
+    sc = Scene(parse_scene_config({"duration": duration, "fps": fps,
+                                   "layout": {"kind": "canopy", "count": n}}))
+    times, _ = key_times(duration, fps)
+    _ = sc.rig
+    out = {}
+
+    def export(out=out):
+        out["data"] = gltf_bytes(sc, texture_resolution=64)["scene.glb"]
+
+    best = interleaved_min({"poses": lambda: sc.poses(times), "export": export}, repeats=1)
+    size = len(out.pop("data"))
+    tracemalloc.start()
+    export()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    out.clear()
+    return {"bench": "export", "case": "export_mem", "leaves": n, "keys": int(times.size),
+            "us_per_leaf_key": 1e6 * best["export"] / (n * times.size),
+            "x_poses": best["export"] / best["poses"], "MB": size / 1e6,
+            "peak_MB": peak / 1e6, "x_file": peak / size}

@@ -197,7 +197,8 @@ class GltfPacker:
         return prim
 
     # ------------------------------------------------------------------ output
-    def _finish(self, *, embed: bool, stem: str) -> tuple[gl.GLTF2, bytes, dict[str, bytes]]:
+    def _finish(self, *, embed: bool,
+                stem: str) -> tuple[gl.GLTF2, list[bytes], int, dict[str, bytes]]:
         # A shallow copy with fresh lists of what is changed here: the packer's own
         # document stays as it was, so glb() and gltf_files() can both be called.
         doc = copy.copy(self.doc)
@@ -222,14 +223,16 @@ class GltfPacker:
                 img.mimeType = None
                 files[fname] = png
         blobs.append(b"\0" * _pad(size))
-        binary = b"".join(blobs)
-        if binary:
-            buf = gl.Buffer(byteLength=len(binary))
+        size += _pad(size)
+        # The binary stays a list of pieces: joined once, into the final file, so a large
+        # export holds its bytes twice at most, not four times.
+        if size:
+            buf = gl.Buffer(byteLength=size)
             if not embed:
                 buf.uri = quote(f"{stem}.bin")
-                files[f"{stem}.bin"] = binary
+                files[f"{stem}.bin"] = b"".join(blobs)
             doc.buffers = [buf]
-        return doc, binary, files
+        return doc, blobs, size, files
 
     @staticmethod
     def _json(doc: gl.GLTF2) -> bytes:
@@ -241,19 +244,20 @@ class GltfPacker:
 
     def glb(self) -> bytes:
         """The whole document as one binary glTF (``.glb``)."""
-        doc, binary, _ = self._finish(embed=True, stem="")
+        doc, blobs, size, _ = self._finish(embed=True, stem="")
         js = self._json(doc)
         js += b" " * _pad(len(js))
-        chunks = struct.pack("<II", len(js), _CHUNK_JSON) + js
-        if binary:
-            chunks += struct.pack("<II", len(binary), _CHUNK_BIN) + binary
-        return struct.pack("<III", _GLB_MAGIC, 2, 12 + len(chunks)) + chunks
+        parts = [b"", struct.pack("<II", len(js), _CHUNK_JSON), js]
+        if size:
+            parts += [struct.pack("<II", size, _CHUNK_BIN), *blobs]
+        parts[0] = struct.pack("<III", _GLB_MAGIC, 2, 12 + sum(len(b) for b in parts))
+        return b"".join(parts)
 
     def gltf_files(self, stem: str) -> dict[str, bytes]:
         """``{file name: bytes}``: ``stem.gltf`` (JSON) last, ``stem.bin`` and images first."""
         if not stem or "/" in stem or "\\" in stem:
             raise ExportError(f"file stem must be a plain file name, got {stem!r}")
-        doc, _, files = self._finish(embed=False, stem=stem)
+        doc, _, _, files = self._finish(embed=False, stem=stem)
         files[f"{stem}.gltf"] = self._json(doc)
         return files
 

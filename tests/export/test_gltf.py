@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from leafwind.errors import ExportError
-from leafwind.export.gltf import _nearest_rigid, gltf_bytes, key_times, save_gltf
+from leafwind.export.gltf import _nearest_rigid, bake, gltf_bytes, key_times, save_gltf
 from leafwind.motion import mat_petiole_straight
 from leafwind.scene import Scene
 from leafwind.scene.config import load_scene_config, parse_scene_config
@@ -255,6 +255,7 @@ def test_key_times_are_float32_safe():
 @pytest.mark.parametrize("kwargs, match", [
     ({"fps": 0.0}, "fps"), ({"duration": -1.0}, "duration"), ({"tolerance": -1e-3}, "tolerance"),
     ({"texture_resolution": 4}, "texture_resolution"), ({"loop": "yes"}, "loop"),
+    ({"leaves_per_chunk": 0}, "leaves_per_chunk"),
 ])
 def test_bad_options_raise_export_error(kwargs, match):
     with pytest.raises(ExportError, match=match):
@@ -267,10 +268,34 @@ def test_same_seed_same_bytes():
     assert a == b
 
 
+@pytest.mark.parametrize("tolerance", [None, 1e-4])
+def test_chunked_bake_gives_the_same_bytes(tolerance):
+    """Leaves baked a few at a time (memory bounded) give the file of one pass over all."""
+    sc = scene(seed=7, duration=1.0, fps=24.0, layout={"kind": "canopy", "count": 40})
+    one = gltf_bytes(sc, texture_resolution=32, tolerance=tolerance, leaves_per_chunk=1000)
+    assert gltf_bytes(sc, texture_resolution=32, tolerance=tolerance, leaves_per_chunk=7) == one
+
+
+def test_bake_matches_the_chunked_tracks(read_gltf, tmp_path):
+    """bake() (everything at once) holds what the chunked packer wrote, to float32."""
+    sc = scene(seed=7, duration=1.0, fps=24.0, layout={"kind": "canopy", "count": 12})
+    times, _ = key_times(1.0, 24.0)
+    clip = bake(sc, times)
+    f = read_gltf(save_gltf(tmp_path / "c.glb", sc, texture_resolution=32,
+                            leaves_per_chunk=5)[0])
+    got = {(node, path): v for node, path, _, v in f.channels()}
+    for i in range(12):
+        la, pe = f.node_index(f"leaf_{i}_lamina"), f.node_index(f"leaf_{i}_petiole")
+        np.testing.assert_allclose(got[la, "translation"], clip.lamina_t[i], atol=1e-6)
+        np.testing.assert_allclose(got[la, "rotation"], clip.lamina_r[i], atol=1e-6)
+        np.testing.assert_allclose(got[pe, "rotation"], clip.petiole_r[i], atol=1e-6)
+        np.testing.assert_allclose(got[pe, "scale"], clip.petiole_s[i], atol=1e-6)
+
+
 def test_own_json_writer_matches_pygltflib():
     from leafwind._gltf import _plain
     from leafwind.export.gltf import scene_packer
 
     p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=1e-3)
-    doc, _, _ = p._finish(embed=True, stem="")
+    doc, _, _, _ = p._finish(embed=True, stem="")
     assert _plain(doc) == json.loads(doc.gltf_to_json())

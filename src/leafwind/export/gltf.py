@@ -173,8 +173,101 @@ def _nearest_rigid(m: NDArray) -> NDArray[np.float64]:
     return out
 
 
+#: Node-keys computed at once (float64 temporaries of about 1 KB each): leaves are baked,
+#: reduced and packed in chunks of ``_CHUNK_KEYS // keys`` leaves, branches in chunks of
+#: ``_CHUNK_KEYS // branches`` keys, so the working set stays near 30 MB whatever the
+#: scene; what grows with leaves × keys is the file's own bytes (56 per leaf-key).
+_CHUNK_KEYS = 1 << 15
+
+
+def _loop_flag(rig: Any, duration: float, loop: bool | None) -> bool:
+    periods = loop_periods(rig)
+    loops = _loops(duration, periods)
+    if loop is None:
+        return loops
+    if loop and not loops:
+        shown = ", ".join(f"{p:g}" for p in periods)
+        raise ExportError(f"loop needs a duration that is a whole multiple of every noise "
+                          f"period ({shown} s), got {duration:g}")
+    return bool(loop)
+
+
+def _close_loop(translations: tuple[NDArray, ...], rotations: tuple[NDArray, ...]) -> None:
+    """Last key = first key, in place (channels on axis 0, keys on axis 1)."""
+    for arr in translations:
+        arr[:, -1] = arr[:, 0]
+    for q in rotations:
+        sign = np.where(np.sum(q[:, 0] * q[:, -2], -1) < 0, -1.0, 1.0)
+        q[:, -1] = q[:, 0] * sign[:, None]
+
+
+def _bake_branches(rig: Any, times: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    """Each branch's translation (B, T, 3) and rotation (B, T, 4) in its parent's frame."""
+    from leafwind.motion import mat_inverse_rigid, quat_from_mat
+
+    n_b = len(rig.branches)
+    parent = rig.branches.parent
+    has_parent = (parent >= 0)[:, None, None, None]
+    t_out = np.empty((n_b, times.size, 3))
+    r_out = np.empty((n_b, times.size, 4))
+    step = max(1, _CHUNK_KEYS // max(1, n_b))
+    for lo in range(0, times.size, step):
+        sl = slice(lo, lo + step)
+        branch = rig.branches.poses(times[sl])                       # (B, t, 4, 4) world
+        pw = np.where(has_parent, branch[np.maximum(parent, 0)], np.eye(4))
+        blocal = mat_inverse_rigid(pw) @ branch
+        t_out[:, sl] = blocal[..., :3, 3]
+        r_out[:, sl] = quat_from_mat(blocal)
+    return t_out, quat_continuous(r_out)
+
+
+def _leaf_subset(leaves: Any, lo: int, hi: int) -> Any:
+    """The leaves ``lo:hi`` of a LeafSet as a LeafSet of their own (same noise, same maths)."""
+    from leafwind.motion import ChannelDrive, LeafSet
+
+    sl = slice(lo, hi)
+    drives = tuple(ChannelDrive(d.bank, d.index[sl], d.offset[sl], gust=d.gust,
+                                gust_weight=d.gust_weight, delay=d.delay[sl], common=d.common,
+                                common_weight=d.common_weight) for d in leaves.drives)
+    return LeafSet(wx=leaves.wx[sl], wy=leaves.wy[sl], wr=leaves.wr[sl], dx=leaves.dx[sl],
+                   dy=leaves.dy[sl], a=leaves.a[sl], drives=drives)
+
+
+def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
+                 loop: bool) -> dict[str, NDArray]:
+    """The animated tracks of leaves ``lo:hi``: ``lamina_t``, ``lamina_r``, ``petiole_r``,
+    ``petiole_s``, each (n, T, k)."""
+    from leafwind.motion import mat_petiole_straight
+
+    leaves = scene.rig.leaves
+    if lo != 0 or hi != len(leaves):
+        leaves = _leaf_subset(leaves, lo, hi)
+    local = leaves.evaluate(times).local                             # (n, T, 4, 4)
+    scale = np.asarray(scene.leaf_scale, dtype=np.float64)[lo:hi]
+    pl = float(scene.leaf_spec.petiole_length)
+    lamina_t = local[..., :3, 3].copy()
+    lamina_r = _quats(local)
+    # The petiole of a leaf of size s: in the unscaled frame the lamina's offset is
+    # SX / s, SY / s; scaling back multiplies the petiole's columns by s.
+    local[..., :3, 3] /= scale[:, None, None]
+    pet = mat_petiole_straight(local, pl)
+    del local
+    pet_len = np.linalg.norm(pet[..., :3, 2], axis=-1)               # stretch along z
+    pet_s = np.stack([np.ones_like(pet_len), np.ones_like(pet_len), pet_len], -1)
+    pet_s *= scale[:, None, None]
+    pet[..., :3, 2] /= pet_len[..., None]
+    tracks = {"lamina_t": lamina_t, "lamina_r": lamina_r, "petiole_r": _quats(pet),
+              "petiole_s": pet_s}
+    if loop:
+        _close_loop((tracks["lamina_t"], tracks["petiole_s"]),
+                    (tracks["lamina_r"], tracks["petiole_r"]))
+    return tracks
+
+
 def bake(scene: Any, times: NDArray[np.float64], *, loop: bool | None = None) -> BakedClip:
     """Sample every node transform of ``scene`` at ``times`` (see the module docstring).
+
+    All of it at once, (L, T, …) arrays: :func:`scene_packer` does the same in chunks.
 
     Parameters
     ----------
@@ -185,62 +278,30 @@ def bake(scene: Any, times: NDArray[np.float64], *, loop: bool | None = None) ->
         Make the last key equal the first. None: when the motion loops over
         ``times[-1]``; True when it does not raises :class:`ExportError`.
     """
-    from leafwind.motion import mat_inverse_rigid, mat_petiole_straight
-
     rig = scene.rig
-    duration = float(times[-1])
-    periods = loop_periods(rig)
-    loops = _loops(duration, periods)
-    if loop is None:
-        loop = loops
-    elif loop and not loops:
-        shown = ", ".join(f"{p:g}" for p in periods)
-        raise ExportError(f"loop needs a duration that is a whole multiple of every noise "
-                          f"period ({shown} s), got {duration:g}")
-
-    branch = rig.branches.poses(times)                              # (B, T, 4, 4) world
-    parent = rig.branches.parent
-    pw = branch[np.maximum(parent, 0)]
-    pw = np.where((parent >= 0)[:, None, None, None], pw, np.eye(4))
-    blocal = mat_inverse_rigid(pw) @ branch
-    local = rig.leaves.evaluate(times).local                        # (L, T, 4, 4)
-    scale = np.asarray(scene.leaf_scale, dtype=np.float64)
-    pl = float(scene.leaf_spec.petiole_length)
-    # The petiole of a leaf of size s: in the unscaled frame the lamina's offset is
-    # SX / s, SY / s; scaling back multiplies the petiole's columns by s.
-    unscaled = local.copy()
-    unscaled[..., :3, 3] /= scale[:, None, None]
-    pet = mat_petiole_straight(unscaled, pl)
-    pet_len = np.linalg.norm(pet[..., :3, 2], axis=-1)               # stretch along z
-    pet_s = np.stack([np.ones_like(pet_len), np.ones_like(pet_len), pet_len], -1)
-    pet_s *= scale[:, None, None]
-    pet_rot = pet.copy()
-    pet_rot[..., :3, 2] /= pet_len[..., None]
-
-    att = _nearest_rigid(rig.attachment)
-    clip = BakedClip(
-        times=np.asarray(times, dtype=np.float64),
-        branch_t=blocal[..., :3, 3].copy(), branch_r=_quats(blocal),
-        leaf_t=att[:, :3, 3].copy(), leaf_r=_quats(att[:, None])[:, 0],
-        lamina_t=local[..., :3, 3].copy(), lamina_r=_quats(local),
-        leaf_scale=scale, petiole_r=_quats(pet_rot), petiole_s=pet_s, loop=bool(loop),
-    )
+    times = np.asarray(times, dtype=np.float64)
+    loop = _loop_flag(rig, float(times[-1]), loop)
+    branch_t, branch_r = _bake_branches(rig, times)
     if loop:
-        for arr in (clip.branch_t, clip.lamina_t, clip.petiole_s):
-            arr[:, -1] = arr[:, 0]
-        for q in (clip.branch_r, clip.lamina_r, clip.petiole_r):
-            sign = np.where(np.sum(q[:, 0] * q[:, -2], -1) < 0, -1.0, 1.0)
-            q[:, -1] = q[:, 0] * sign[:, None]
-    return clip
+        _close_loop((branch_t,), (branch_r,))
+    leaves = _bake_leaves(scene, times, 0, len(rig.leaves), loop)
+    att = _nearest_rigid(rig.attachment)
+    return BakedClip(
+        times=times, branch_t=branch_t, branch_r=branch_r,
+        leaf_t=att[:, :3, 3].copy(), leaf_r=_quats(att[:, None])[:, 0],
+        lamina_t=leaves["lamina_t"], lamina_r=leaves["lamina_r"],
+        leaf_scale=np.asarray(scene.leaf_scale, dtype=np.float64),
+        petiole_r=leaves["petiole_r"], petiole_s=leaves["petiole_s"], loop=loop,
+    )
 
 
-def _reach(scene: Any, clip: BakedClip) -> tuple[NDArray, NDArray]:
+def _reach(scene: Any, times: NDArray, leaf_scale: NDArray) -> tuple[NDArray, NDArray]:
     """Farthest carried point from each branch origin (B,) and each leaf origin (L,), m."""
     rig = scene.rig
     spec = scene.leaf_spec
-    rest = rig.branches.poses(clip.times[:1])[:, 0]                   # (B, 4, 4)
+    rest = rig.branches.poses(times[:1])[:, 0]                        # (B, 4, 4)
     origin = rest[:, :3, 3]
-    leaf_extent = clip.leaf_scale * (spec.petiole_length + float(spec.outline[:, 1].max()))
+    leaf_extent = leaf_scale * (spec.petiole_length + float(spec.outline[:, 1].max()))
     leaf_pos = (rest[rig.branch_index] @ rig.attachment)[:, :3, 3]
     tips = origin + rig.branches.length[:, None] * rest[:, :3, 2]
     reach = np.zeros(len(rig.branches))
@@ -344,10 +405,52 @@ def _static(values: NDArray) -> NDArray[np.bool_]:
     return np.all(v == v[:, :1], axis=(1, 2))
 
 
+def _prepare(times: NDArray, values: NDArray, tol: Any,
+             is_rot: bool) -> tuple[NDArray[np.bool_], list[NDArray | None]]:
+    """Which channels (C, T, k) are static, and the kept key indices of each (None: all)."""
+    static = _static(values)
+    keep: list[NDArray | None] = [None] * len(values)
+    moving = np.flatnonzero(~static)
+    if tol is not None and moving.size:
+        tol_arr = np.broadcast_to(np.asarray(tol, dtype=np.float64), (len(values),))
+        kept = reduce_keys(times, values[moving], tol_arr[moving], rotation=is_rot)
+        for c, k in zip(moving, kept, strict=True):
+            # Reduced keys need their own time accessor (about 150 bytes of JSON and 4 per
+            # key): keep every key where that costs more than the dropped values save.
+            if k.size * (values.shape[2] + 1) * 4 + 150 < times.size * values.shape[2] * 4:
+                keep[c] = k
+    return static, keep
+
+
+def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index: int,
+          path: str, v: NDArray, static: bool, keep: NDArray | None, is_rot: bool) -> None:
+    """One channel: a static node property, or a sampler + channel of the animation."""
+    if static:
+        val = v[0] / np.linalg.norm(v[0]) if is_rot else v[0]
+        setattr(node, path, [float(x) for x in val])
+        return
+    if keep is None:
+        inp = p.add_accessor(t32, minmax=True, dedupe=True)
+    else:
+        v = v[keep]
+        if is_rot:  # kept neighbours must stay continuous in sign
+            v = quat_continuous(v)
+        inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
+    out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
+    anim.samplers.append(gl.AnimationSampler(input=inp, output=out, interpolation="LINEAR"))
+    anim.channels.append(gl.AnimationChannel(
+        sampler=len(anim.samplers) - 1,
+        target=gl.AnimationChannelTarget(node=index, path=path)))
+
+
 def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None = None,
                  tolerance: float | None = None, loop: bool | None = None,
-                 texture_resolution: int = 512) -> GltfPacker:
+                 texture_resolution: int = 512,
+                 leaves_per_chunk: int | None = None) -> GltfPacker:
     """The glTF document of ``scene`` with its motion baked (bytes not yet laid out).
+
+    The leaves are baked, reduced and packed a chunk at a time, so memory stays bounded by
+    the chunk plus the output; the bytes do not depend on the chunk size.
 
     Parameters
     ----------
@@ -360,6 +463,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         Force (True) or forbid (False) last key = first key; None: when the motion loops.
     texture_resolution : int
         Pixels along the leaf texture's longer side (16-8192).
+    leaves_per_chunk : int, optional
+        Leaves baked at once; default about 32768 leaf-keys' worth.
 
     Returns
     -------
@@ -378,9 +483,15 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     if loop is not None and not isinstance(loop, bool):
         raise ExportError(f"loop must be True, False or None, got {loop!r}")
     times, t32 = key_times(duration, fps)
-    clip = bake(scene, times, loop=loop)
+    if leaves_per_chunk is None:
+        leaves_per_chunk = max(1, _CHUNK_KEYS // times.size)
+    chunk = check_int("leaves_per_chunk", leaves_per_chunk, lo=1, hi=10**9, error=ExportError)
     rig = scene.rig
     n_b, n_l = len(rig.branches), len(rig.leaves)
+    loop = _loop_flag(rig, float(times[-1]), loop)
+    scale = np.asarray(scene.leaf_scale, dtype=np.float64)
+    att = _nearest_rigid(rig.attachment)
+    leaf_t, leaf_r = att[:, :3, 3], _quats(att[:, None])[:, 0]
 
     p = GltfPacker(generator=f"leafwind {__version__}")
     doc = p.doc
@@ -401,65 +512,56 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
                       scale=[float(radius[b]), float(radius[b]), float(rig.branches.length[b])])
               for b in range(n_b)]
     nodes += [gl.Node(name=f"leaf_{i}", children=[nla + i, npe + i],
-                      translation=[float(v) for v in clip.leaf_t[i]],
-                      rotation=[float(v) for v in clip.leaf_r[i]]) for i in range(n_l)]
+                      translation=[float(v) for v in leaf_t[i]],
+                      rotation=[float(v) for v in leaf_r[i]]) for i in range(n_l)]
     nodes += [gl.Node(name=f"leaf_{i}_lamina", mesh=m_lamina,
-                      scale=[float(clip.leaf_scale[i])] * 3) for i in range(n_l)]
+                      scale=[float(scale[i])] * 3) for i in range(n_l)]
     nodes += [gl.Node(name=f"leaf_{i}_petiole", mesh=m_petiole) for i in range(n_l)]
     doc.nodes = nodes
     doc.scenes = [gl.Scene(name="leafwind",
                            nodes=[nb + int(b) for b in np.flatnonzero(rig.branches.parent < 0)])]
     doc.scene = 0
 
-    reach_b, reach_l = _reach(scene, clip)
+    reach_b, reach_l = _reach(scene, times, scale)
     rot_tol_b = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
     rot_tol_l = None if tolerance is None else tolerance / np.maximum(1.0, reach_l)
     anim = gl.Animation(name="wind")
-    tracks = (
-        (nb, "translation", clip.branch_t, tolerance, False),
-        (nb, "rotation", clip.branch_r, rot_tol_b, True),
-        (nla, "translation", clip.lamina_t, tolerance, False),
-        (nla, "rotation", clip.lamina_r, rot_tol_l, True),
-        (npe, "rotation", clip.petiole_r, rot_tol_l, True),
-        (npe, "scale", clip.petiole_s, rot_tol_l, False),
-    )
-    for first, path, values, tol, is_rot in tracks:
-        static = _static(values)
-        for c in np.flatnonzero(static):
-            v = values[c, 0] / np.linalg.norm(values[c, 0]) if is_rot else values[c, 0]
-            setattr(nodes[first + c], path, [float(x) for x in v])
-        moving = np.flatnonzero(~static)
-        if moving.size == 0:
-            continue
-        keep = None
-        if tol is not None:
-            tol_arr = np.broadcast_to(np.asarray(tol, dtype=np.float64), (len(values),))
-            keep = reduce_keys(times, values[moving], tol_arr[moving], rotation=is_rot)
-        for j, c in enumerate(moving):
-            v = values[c]
-            # Reduced keys need their own time accessor (about 150 bytes of JSON and 4 per
-            # key): keep every key where that costs more than the dropped values save.
-            k = None if keep is None else keep[j]
-            if k is not None and k.size * (v.shape[1] + 1) * 4 + 150 >= times.size * v.shape[1] * 4:
-                k = None
-            if k is None:
-                inp = p.add_accessor(t32, minmax=True, dedupe=True)
-            else:
-                v = v[k]
-                if is_rot:  # kept neighbours must stay continuous in sign
-                    v = quat_continuous(v)
-                inp = p.add_accessor(t32[k], minmax=True, dedupe=True)
-            out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
-            anim.samplers.append(gl.AnimationSampler(input=inp, output=out,
-                                                     interpolation="LINEAR"))
-            anim.channels.append(gl.AnimationChannel(
-                sampler=len(anim.samplers) - 1,
-                target=gl.AnimationChannelTarget(node=first + int(c), path=path)))
+    # Channels in node order (each branch, then each leaf's lamina and petiole), so that
+    # the bytes are the same whatever the chunk size.
+    branch_t, branch_r = _bake_branches(rig, times)
+    if loop:
+        _close_loop((branch_t,), (branch_r,))
+    prepared = [(_prepare(times, branch_t, tolerance, False), branch_t, "translation", False),
+                (_prepare(times, branch_r, rot_tol_b, True), branch_r, "rotation", True)]
+    for b in range(n_b):
+        for (static, keep), values, path, is_rot in prepared:
+            _emit(p, anim, t32, nodes[nb + b], nb + b, path, values[b], bool(static[b]),
+                  keep[b], is_rot)
+    del branch_t, branch_r, prepared
+    for lo in range(0, n_l, chunk):
+        hi = min(n_l, lo + chunk)
+        tr = _bake_leaves(scene, times, lo, hi, loop)
+        rtol = None if rot_tol_l is None else rot_tol_l[lo:hi]
+        prepared = [
+            (nla, "translation", tr["lamina_t"], _prepare(times, tr["lamina_t"], tolerance,
+                                                          False), False),
+            (nla, "rotation", tr["lamina_r"], _prepare(times, tr["lamina_r"], rtol, True), True),
+            (npe, "rotation", tr["petiole_r"], _prepare(times, tr["petiole_r"], rtol, True),
+             True),
+            (npe, "scale", tr["petiole_s"], _prepare(times, tr["petiole_s"], rtol, False),
+             False),
+        ]
+        for j in range(hi - lo):
+            for first, path, values, (static, keep), is_rot in prepared:
+                node = first + lo + j
+                _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
+                      keep[j], is_rot)
+        del tr, prepared
     if anim.channels:
         doc.animations = [anim]
     info: dict[str, Any] = {"duration": float(times[-1]), "fps": float(fps),
                             "seed": int(scene.config.seed), "keys": int(times.size),
-                            "loop": clip.loop}
+                            "loop": loop}
     if tolerance is not None:
         info["tolerance"] = tolerance
     doc.extras = {"leafwind": info}
