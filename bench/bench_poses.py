@@ -5,7 +5,13 @@ Rows, for a procedural canopy of n leaves over a block of frames (output ≤ ~64
 - ``poses_update``: the pose update proper, ``Rig.world(times, out=buf)``: every leaf's
   world transform (branch sway · attachment · local, branches included) written into a
   reused (n, T, 4, 4) float64 buffer: the same array ``np.copyto`` writes. Target ≤ 5×.
-- ``poses_update_f32trig``: the same with float32 sin/cos (~1e-7).
+- ``poses_update_1thread``: the same in one thread (the default uses up to 8 workers).
+- ``poses_update_numpy``: the numpy engine (``jit=False``, the fallback without numba).
+- ``poses_update_f32trig``: ``trig="single"`` (float32 sin/cos on the numpy path; the
+  compiled kernel is float64-accurate either way).
+
+The compiled kernels are compiled (or loaded from numba's cache) in the warm-up call,
+which is not timed.
 - ``poses_local`` / ``poses_world``: ``LeafSet.evaluate`` and ``Rig.poses`` (everything the
   poses.npz contract holds: noise, angles, displacements, local, base, world), for reference.
 """
@@ -16,6 +22,7 @@ import numpy as np
 
 from bench._timing import interleaved_min
 from leafwind.motion import Wind, build_rig, canopy
+from leafwind.motion.engine import WorldPoseEngine
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -27,16 +34,21 @@ def run(quick: bool = False) -> list[dict]:
         rig = build_rig(canopy(n, rng=0), wind=Wind.preset("breeze"), rng=0)
         out = np.empty((n, frames, 4, 4))
         src = np.ones_like(out)
+        one = WorldPoseEngine(rig, threads=1)
+        nojit = WorldPoseEngine(rig, jit=False)
         fns = {
             "write": lambda out=out, src=src: np.copyto(out, src),
             "local": lambda rig=rig, times=times: rig.leaves.evaluate(times),
             "world": lambda rig=rig, times=times: rig.poses(times),
             "update": lambda rig=rig, times=times, out=out: rig.world(times, out=out),
+            "update_1thread": lambda one=one, times=times, out=out: one.world(times, out=out),
+            "update_numpy": lambda e=nojit, times=times, out=out: e.world(times, out=out),
             "update_f32trig": lambda rig=rig, times=times, out=out: rig.world(
                 times, out=out, trig="single"),
         }
         best = interleaved_min(fns, repeats=2 if quick or n >= 1_000_000 else 4)
-        for name in ("update", "update_f32trig", "local", "world"):
+        for name in ("update", "update_1thread", "update_numpy", "update_f32trig", "local",
+                     "world"):
             rows.append({
                 "name": f"poses_{name}", "n": n, "frames": frames,
                 "ns_per_leaf_frame": best[name] / (n * frames) * 1e9,
