@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean check-threejs xvfb
+.PHONY: demo test lint bench clean check-threejs check-blender xvfb
 
 # The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
 NODE_STAMP := tools/node_modules/.installed
@@ -46,6 +46,16 @@ check-threejs: $(STAMP) $(NODE_STAMP)
 	printf '[layout]\nkind = "canopy"\ncount = 200\n' > out/threejs-canopy.toml
 	$(BIN)/leafwind export out/threejs-canopy.toml -o out/threejs.glb --duration 2 --texture-size 256
 	node tools/threejs_check.mjs out/threejs.glb out/threejs.png
+
+# Blender's own glTF importer (Debian: apt-get install blender python3-numpy): export a
+# 16-leaf canopy with the poses leafwind computes beside it (out/blender.json), import it in
+# Blender headless, compare hierarchy, keyframes and world matrices; prints a VERDICT line.
+# tests/export/test_blender.py runs the same in `make test` where blender is installed.
+check-blender: $(STAMP)
+	mkdir -p out
+	$(BIN)/python tools/blender_expect.py out/blender.glb
+	blender -b --factory-startup --python-exit-code 1 --python tools/blender_check.py \
+		-- out/blender.glb
 
 bench: $(STAMP)
 	$(BIN)/python -m bench
