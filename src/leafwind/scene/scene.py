@@ -103,17 +103,125 @@ class Scene:
                          variation=self.config.layout.variation)
 
     @cached_property
+    def leaf_photo(self) -> Any:
+        """What ``leaf.photo`` gives (:class:`leafwind.geometry.image.ImageOutline`: outline,
+        aligned texture, petiole length found), or None without a photo."""
+        c = self.config.leaf
+        if not c.photo:
+            return None
+        from leafwind.geometry.image import outline_from_image
+
+        path = self.base_dir / c.photo
+        if not path.is_file():
+            raise ConfigError(f"leaf.photo: cannot read {str(path)!r}: no such file")
+        try:
+            return outline_from_image(path)
+        except LeafwindError as exc:
+            raise ConfigError(f"leaf.photo: cannot read {str(path)!r}: {exc}") from None
+
+    @cached_property
     def leaf_spec(self) -> Any:
-        """The leaf's shape (:class:`leafwind.geometry.LeafSpec`), from the species or files."""
+        """The leaf's shape (:class:`leafwind.geometry.LeafSpec`), from the species or files.
+
+        ``leaf.outline`` (an outline file) or ``leaf.photo`` (a photo or scan, through
+        :func:`leafwind.geometry.image.outline_from_image`) replace the species' lamina; a
+        stalk found in the photo sets the petiole length unless ``leaf.petiole_length`` does.
+        """
         from leafwind.geometry import default_leaf, load_outline
 
         c = self.config.leaf
+        if c.outline and c.photo:
+            raise ConfigError("leaf.photo: give leaf.outline or leaf.photo, not both "
+                              f"(got {c.outline!r} and {c.photo!r})")
         spec = default_leaf()
-        if c.outline:
-            spec = spec.with_outline(load_outline(self.base_dir / c.outline))
         dims = {k: getattr(c, k) for k in ("petiole_length", "petiole_base_radius",
                                            "petiole_top_radius") if getattr(c, k) is not None}
+        if c.outline:
+            path = self.base_dir / c.outline
+            try:
+                spec = spec.with_outline(load_outline(path))
+            except LeafwindError as exc:
+                raise ConfigError(f"leaf.outline: cannot read {str(path)!r}: {exc}") from None
+        elif c.photo:
+            photo = self.leaf_photo
+            spec = spec.with_outline(photo.outline)
+            if photo.petiole_length is not None and "petiole_length" not in dims:
+                dims["petiole_length"] = float(photo.petiole_length)
         return replace(spec, **dims) if dims else spec
+
+    @property
+    def texture_frame(self) -> Any:
+        """The rectangle of the lamina plane the leaf texture covers: the outline's bounding
+        box (:class:`leafwind.geometry.TextureFrame`), the frame of ``lamina_mesh``'s uvs."""
+        from leafwind.geometry import TextureFrame
+
+        return TextureFrame.around(self.leaf_spec.outline)
+
+    def leaf_texture(self, side: str = "upper", *,
+                     resolution: int = 512) -> NDArray[np.uint8] | None:
+        """The lamina's texture, RGBA uint8 ``(H, W, 4)`` in :attr:`texture_frame`.
+
+        Sources, first that applies: ``leaf.texture`` (an image file, read as it is: it
+        must already cover the outline's bounding box, upper side, tip up, as
+        :mod:`leafwind.geometry.uv` says), ``leaf.photo`` (the photo resampled into the
+        frame, alpha = coverage of the outline, ``resolution`` pixels on the longer side),
+        else the procedural *Cornus walteri* texture
+        (:func:`leafwind.geometry.texture.leaf_texture`, the scene's seed).
+
+        ``side="lower"``: the procedural underside; None when a file or photo gives the
+        texture (they show the upper side only; draw it paler for back faces).
+        """
+        from leafwind._validate import check_choice, check_int
+
+        side = check_choice("side", side, ("upper", "lower"), error=ConfigError)
+        resolution = check_int("resolution", resolution, lo=16, hi=8192, error=ConfigError)
+        c = self.config.leaf
+        if c.texture:
+            return None if side == "lower" else self._texture_file()
+        if c.photo:
+            return None if side == "lower" else self._photo_texture(resolution)
+        from leafwind.geometry.texture import leaf_texture
+
+        return leaf_texture(self.leaf_spec.outline, side=side, resolution=resolution,
+                            frame=self.texture_frame, rng=self.config.seed)
+
+    def _texture_file(self) -> NDArray[np.uint8]:
+        from PIL import Image, UnidentifiedImageError
+
+        path = self.base_dir / self.config.leaf.texture
+        try:
+            with Image.open(path) as im:
+                img = np.asarray(im.convert("RGBA"))
+        except FileNotFoundError:
+            raise ConfigError(f"leaf.texture: cannot read {str(path)!r}: no such file") from None
+        except (UnidentifiedImageError, OSError) as exc:
+            raise ConfigError(f"leaf.texture: cannot read {str(path)!r}: {exc}") from None
+        if min(img.shape[:2]) < 2:
+            raise ConfigError(f"leaf.texture: {str(path)!r} must be at least 2×2 pixels, "
+                              f"got {img.shape[1]}×{img.shape[0]}")
+        return np.ascontiguousarray(img, dtype=np.uint8)
+
+    def _photo_texture(self, resolution: int) -> NDArray[np.uint8]:
+        from scipy import ndimage
+
+        from leafwind.geometry.texture import texture_alpha
+
+        photo = self.leaf_photo
+        frame = self.texture_frame
+        h, w = frame.shape_for(resolution)
+        src = photo.texture
+        cc, rr = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+        pts = frame.from_pixels(np.stack([cc, rr], axis=-1), w, h)
+        xy = photo.frame.to_pixels(pts, src.shape[1], src.shape[0])
+        coords = [xy[..., 1] - 0.5, xy[..., 0] - 0.5]
+        tex = np.empty((h, w, 4), dtype=np.uint8)
+        for ch in range(3):
+            val = ndimage.map_coordinates(src[..., ch].astype(np.float64), coords, order=1,
+                                          mode="nearest")
+            tex[..., ch] = np.clip(np.rint(val), 0, 255).astype(np.uint8)
+        alpha = texture_alpha(self.leaf_spec.outline, (h, w), frame)
+        tex[..., 3] = np.clip(np.rint(alpha * 255.0), 0, 255).astype(np.uint8)
+        return tex
 
     @property
     def leaf_scale(self) -> NDArray[np.float64]:
