@@ -189,3 +189,26 @@ def test_motion_used_says_where_the_motion_ran(gl, scene):
     assert gpu.motion_used == "cpu" and gpu.motion_fallback == fb.motion_fallback
     gpu.update_scene(scene)
     assert (gpu.motion_used, gpu.motion_fallback) == ("gpu", None)
+
+
+def _penumbra_ratio(gl, scene, softness: float, drop: float) -> float:
+    """Penumbra / umbra pixels of the leaf's shadow on the ground, seen from above."""
+    from leafwind.render.renderer import Look
+
+    cam = Camera(eye=(0.08, 0.9, 0.02), target=(0.08, 0.0, 0.0), up=(0.0, 0.0, -1.0), fov=30)
+    look = Look(shadow_softness=softness, ground_drop=drop)
+    kw = dict(size=SIZE, ctx=gl, camera=cam, samples=0, shadow_size=1024, look=look)
+    a = Renderer(scene, **kw).render(1.0).astype(float).sum(-1)
+    b = Renderer(scene, shadows=False, **kw).render(1.0).astype(float).sum(-1)
+    dark = (b - a) / np.maximum(b, 1)
+    full = dark.max()
+    penumbra = ((dark > 0.1 * full) & (dark < 0.8 * full)).sum()
+    return penumbra / max(int((dark >= 0.8 * full).sum()), 1)
+
+
+def test_shadow_penumbra_widens_with_distance_from_the_occluder(gl, scene):
+    near, far = (_penumbra_ratio(gl, scene, 0.03, d) for d in (0.0, 1.2))
+    assert far > 2.0 * near
+    # A fixed-width filter barely changes (the shadow's size on screen does, a little).
+    fixed_near, fixed_far = (_penumbra_ratio(gl, scene, 0.0, d) for d in (0.0, 1.2))
+    assert far / near > 1.5 * fixed_far / fixed_near

@@ -41,6 +41,9 @@ class Look:
     ground_drop: float = 1.2      # ground below the scene's lowest point, × scene size
     fog: float = 6.0              # fog starts at this many scene sizes from the eye
     fold: float = 0.12            # lamina fold about the midrib, rad
+    #: Tangent of the sun's apparent radius, sky glare included, for shadows whose penumbra
+    #: widens with the distance from the occluder (PCSS); 0: a fixed-width soft edge.
+    shadow_softness: float = 0.03
     curl: float = 0.25            # lamina curl along the midrib, rad
 
 
@@ -102,7 +105,8 @@ class Renderer:
         branch, or drives with different gust delays); :attr:`motion_used` says which ran
         and :attr:`motion_fallback` why.
     shadows : bool
-        Sun shadow map (soft, PCF).
+        Sun shadow map, soft: PCSS-lite, the penumbra widening with the distance from the
+        occluder (``Look.shadow_softness``; 0 for a fixed-width PCF edge).
     shadow_size : int
         Shadow map resolution.
     detail : int
@@ -160,6 +164,9 @@ class Renderer:
         self._shadow_tex.compare_func = "<="
         self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
         self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
+        # The same depths, read raw (no compare) for the soft shadows' blocker search.
+        self._shadow_raw = ctx.sampler(filter=(moderngl.NEAREST, moderngl.NEAREST),
+                                       repeat_x=False, repeat_y=False, compare_func="")
         self._shadow_size = shadow_size
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         # --- meshes and texture
@@ -562,6 +569,11 @@ class Renderer:
         span = float(np.linalg.norm(self.bounds[1] - self.bounds[0]))
         texel = self._light_radius * 2 / self._shadow_size
         _u(prog, "u_penumbra", max(1.0, 0.004 * span / texel))
+        # Light depth in [0, 1] spans 4 light radii = 2 * shadow_size texels (_light_vp).
+        _u(prog, "u_shadow_depth", 8)
+        _u(prog, "u_pcss_scale", 2.0 * self.look.shadow_softness * self._shadow_size)
+        _u(prog, "u_pcss_min", 1.5)
+        _u(prog, "u_pcss_max", max(2.0, 0.02 * span / texel))
         _u(prog, "u_ground_scale", 0.35 * span)
         _u(prog, "u_fog_start", look.fog * span)
         _u(prog, "u_fog_end", look.fog * span * 8)
@@ -587,6 +599,8 @@ class Renderer:
         self._texture.use(0)
         (self._texture if self._texture_lower is None else self._texture_lower).use(7)
         self._shadow_tex.use(1)
+        self._shadow_tex.use(8)
+        self._shadow_raw.use(8)
         if self.motion == "gpu":
             self._noise_tex.use(2)
             self._chan_tex.use(3)

@@ -220,13 +220,41 @@ const vec2 POISSON[12] = vec2[](
     vec2(0.962, -0.195), vec2(0.473, -0.480), vec2(0.519, 0.767), vec2(0.185, -0.893),
     vec2(0.507, 0.064), vec2(0.896, 0.412), vec2(-0.322, -0.933), vec2(-0.792, -0.598));
 
+// Percentage-closer soft shadows, lite (Fernando 2005): the mean depth of the blockers
+// near the receiver (centre + 8 taps) sets the filter radius, so a shadow is crisp where
+// the occluder is close and widens with the receiver-blocker distance. No blocker found:
+// lit, without the 12 filter taps (most of the ground, so it costs less than plain PCF).
+// u_pcss_scale = 0 keeps plain PCF at the caller's fixed radius.
+uniform sampler2D u_shadow_depth;  // the shadow map's raw depths (no compare)
+uniform float u_pcss_scale;        // penumbra radius, texels per unit of light depth
+uniform float u_pcss_min;          // narrowest penumbra radius, texels
+uniform float u_pcss_max;          // widest penumbra (and blocker search) radius, texels
+
 float sun_visibility(vec4 light_pos, float radius, float bias) {
     if (u_shadow_on == 0) return 1.0;
     vec3 p = light_pos.xyz / light_pos.w * 0.5 + 0.5;
     if (p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
+    float z = p.z - bias;
+    if (u_pcss_scale > 0.0) {
+        float d0 = texture(u_shadow_depth, p.xy).r;
+        float blockers = d0 < z ? d0 : 0.0;
+        float n = d0 < z ? 1.0 : 0.0;
+        for (int i = 0; i < 8; i++) {
+            float d = texture(u_shadow_depth,
+                              p.xy + POISSON[i] * u_pcss_max * u_shadow_texel).r;
+            if (d < z) { blockers += d; n += 1.0; }
+        }
+        if (n == 0.0) return 1.0;
+        radius = clamp((z - blockers / n) * u_pcss_scale, u_pcss_min, u_pcss_max);
+    }
+    // A per-pixel turn of the tap pattern (interleaved gradient noise, Jimenez 2014) makes
+    // a wide filter's 12 taps a fine grain instead of 12 ghost copies of thin occluders.
+    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy,
+                                                      vec2(0.06711056, 0.00583715))));
+    mat2 rot = u_pcss_scale > 0.0 ? mat2(cos(a), sin(a), -sin(a), cos(a)) : mat2(1.0);
     float sum = 0.0;
     for (int i = 0; i < 12; i++) {
-        sum += texture(u_shadow, vec3(p.xy + POISSON[i] * radius * u_shadow_texel, p.z - bias));
+        sum += texture(u_shadow, vec3(p.xy + rot * POISSON[i] * radius * u_shadow_texel, z));
     }
     return sum / 12.0;
 }
