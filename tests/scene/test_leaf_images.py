@@ -96,3 +96,43 @@ def test_unreadable_images_name_the_key(tmp_path, key):
 def test_outline_and_photo_together_is_an_error(tmp_path):
     with pytest.raises(ConfigError, match=r"^leaf\.photo: give leaf\.outline or leaf\.photo"):
         _ = _scene(tmp_path, photo="a.png", outline="b.svg").leaf_spec
+
+
+def test_parameters_hold_every_bank_channel_per_axis():
+    from leafwind.motion import AXES
+    from leafwind.scene.poses_file import poses_arrays
+
+    cfg = parse_scene_config({"layout": {"kind": "canopy", "count": 40},
+                              "motion": {"y": {"beta": 2.6}}})
+    sc = Scene(cfg)
+    arr = poses_arrays(sc, sc.times()[:3])
+    drives = sc.rig.leaves.drives
+    k = arr["bank_size"]
+    assert k.tolist() == [len(d.bank) for d in drives] and k.min() > 1
+    for a, (ax, d) in enumerate(zip(AXES, drives, strict=True)):
+        assert arr["bank_beta"][a, : k[a]].tolist() == [ch.beta for ch in d.bank]
+        assert arr["bank_period"][a, : k[a]].tolist() == [ch.period for ch in d.bank]
+        assert arr["bank_phase"][a, : k[a]].tolist() == [ch.phase for ch in d.bank]
+        assert arr["bank_seed"][a, : k[a]].tolist() == [ch.seed for ch in d.bank]
+        assert len(set(arr["bank_seed"][a, : k[a]].tolist())) == k[a]  # distinct realisations
+        assert np.array_equal(arr["bank_index"][:, a], d.index)
+        assert np.array_equal(arr["bank_offset"][:, a], d.offset)
+        # The old per-axis scalars are the first channel's.
+        assert arr[f"beta_{ax}"] == arr["bank_beta"][a, 0]
+        assert arr[f"period_{ax}"] == arr["bank_period"][a, 0]
+        assert arr[f"phase_{ax}"] == arr["bank_phase"][a, 0]
+    assert np.all(arr["bank_beta"][1, : k[1]] != arr["bank_beta"][0, 0])  # the y override
+    # Reading each leaf's channel at its offset gives the noise in the file (no gust/sync).
+    calm = Scene(parse_scene_config({"layout": {"kind": "canopy", "count": 12},
+                                     "wind": {"gustiness": 0.0}}))
+    a2 = poses_arrays(calm, calm.times()[:4])
+    from leafwind.noise import NoiseChannel
+
+    ax = 0
+    for i in (0, 5, 11):
+        j = a2["bank_index"][i, ax]
+        ch = NoiseChannel(beta=a2["bank_beta"][ax, j], period=a2["bank_period"][ax, j],
+                          phase=a2["bank_phase"][ax, j], seed=int(a2["bank_seed"][ax, j]),
+                          rate=a2["bank_rate"][ax, j])
+        got = ch(a2["times"] + a2["bank_offset"][i, ax])
+        assert np.allclose(got, a2["noise"][i, ax], atol=1e-12)

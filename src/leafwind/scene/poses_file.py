@@ -17,6 +17,25 @@ and the parameters used: ``WX WY WR DX DY a`` (L,), ``beta_x period_x phase_x`` 
 _r) of the first bank channel, ``branch_index`` (L,) int, ``attachment`` (L, 4, 4),
 ``branch_parent`` (B,), ``leaf_scale`` (L,), ``seed``, ``fps`` and ``scene`` (the
 validated scene as JSON text).
+
+Every noise channel of the leaves' banks (each axis has a bank of K channels that the
+leaves read at their own time offsets; rows are the axes X, Y, R, K the largest bank):
+
+==============  ===============  ==================================================
+bank_beta       (3, K)           β of channel j of each axis (NaN past its bank)
+bank_period     (3, K)           period, seconds (NaN past its bank)
+bank_phase      (3, K)           the channel's own phase, seconds (NaN past its bank)
+bank_rate       (3, K)           least samples per second of its table (NaN past it)
+bank_seed       (3, K) int64     seed of the realisation (-1: none, or past its bank)
+bank_size       (3,) int64       channels in each axis's bank
+bank_index      (L, 3) int64     the channel leaf i reads on each axis
+bank_offset     (L, 3)           leaf i's time offset on each axis, seconds: it reads
+                                 channel ``bank_index`` at ``t + bank_offset + phase``
+==============  ===============  ==================================================
+
+``beta_x`` … ``phase_r`` equal ``bank_beta[:, 0]`` … ``bank_phase[:, 0]`` (kept for old
+readers). The wind's gust and common channels mix in as
+:class:`leafwind.motion.ChannelDrive` says.
 """
 
 from __future__ import annotations

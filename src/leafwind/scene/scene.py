@@ -255,11 +255,28 @@ class Scene:
             "seed": np.array(self.config.seed), "fps": np.array(self.config.fps),
             "scene": np.array(self.config.model_dump_json()),
         }
+        drives = self.rig.leaves.drives
         for k, ax in enumerate(AXES):
-            ch = self.rig.leaves.drives[k].bank[0]
+            ch = drives[k].bank[0]
             out[f"beta_{ax}"] = np.array(ch.beta)
             out[f"period_{ax}"] = np.array(ch.period)
             out[f"phase_{ax}"] = np.array(ch.phase)
+        # Every bank channel of every axis (rows X, Y, R; NaN / -1 past an axis's bank).
+        kmax = max(len(d.bank) for d in drives)
+        bank = {name: np.full((len(AXES), kmax), np.nan)
+                for name in ("beta", "period", "phase", "rate")}
+        seed = np.full((len(AXES), kmax), -1, dtype=np.int64)
+        for k, d in enumerate(drives):
+            for j, ch in enumerate(d.bank):
+                bank["beta"][k, j], bank["period"][k, j] = ch.beta, ch.period
+                bank["phase"][k, j], bank["rate"][k, j] = ch.phase, ch.rate
+                seed[k, j] = -1 if ch.seed is None else ch.seed
+        for name, arr in bank.items():
+            out[f"bank_{name}"] = arr
+        out["bank_seed"] = seed
+        out["bank_size"] = np.array([len(d.bank) for d in drives], dtype=np.int64)
+        out["bank_index"] = np.stack([d.index for d in drives], -1).astype(np.int64)
+        out["bank_offset"] = np.stack([d.offset for d in drives], -1)
         return out
 
     @staticmethod
