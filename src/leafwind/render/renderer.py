@@ -170,9 +170,9 @@ class Renderer:
         self._shadow_size = shadow_size
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         # --- meshes and texture
-        from leafwind.geometry import TextureFrame, lamina_mesh, petiole_mesh
+        from leafwind.geometry import lamina_mesh, petiole_mesh
 
-        frame = TextureFrame.around(self.spec.outline)
+        frame = scene.texture_frame  # the one frame of the uvs and the texture
         lam = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
                           detail=detail, fold=self.look.fold, curl=self.look.curl,
                           sides="upper", frame=frame)
@@ -183,7 +183,7 @@ class Renderer:
         tube = petiole_mesh(1.0, 1.0, 1.0, 10, 1)
         self._meshes = {k: self._upload(m) for k, m in
                         (("lamina", lam), ("lod", lod), ("petiole", pet), ("tube", tube))}
-        self._texture, self._texture_lower = self._leaf_textures(frame)
+        self._texture, self._texture_lower = self._leaf_textures()
         # --- LOD split (static: the camera does not move during a render)
         self._lod_split(float(lod_pixels))
         # --- programs
@@ -256,29 +256,15 @@ class Renderer:
         ibo = self.ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         return _Mesh(vbo, ibo, mesh.triangle_count)
 
-    def _leaf_textures(self, frame: Any) -> tuple[Any, Any | None]:
-        """The lamina's upper and lower side textures (geometry's, or the scene's file).
+    def _leaf_textures(self) -> tuple[Any, Any | None]:
+        """The lamina's upper and lower side textures, from the scene (its one owner).
 
-        A texture file from the scene is one image for both sides: the lower side is then
-        ``None`` and the shader pales the upper image for back faces.
+        A texture file or photo gives the upper side only: the lower side is then ``None``
+        and the shader pales the upper image for back faces.
         """
-        path = getattr(getattr(getattr(self.scene, "config", None), "leaf", None), "texture", None)
-        if path:
-            from PIL import Image
-
-            full = self.scene.base_dir / path
-            try:
-                img = np.asarray(Image.open(full).convert("RGBA"))
-            except OSError as exc:
-                raise RenderError(f"leaf.texture: cannot read {full}: {exc}") from None
-            return self._gl_texture(img), None
-        from leafwind.geometry.texture import leaf_texture
-
-        # The glTF exporter paints the same leaf (same seed), so both show one leaf.
-        seed = getattr(getattr(self.scene, "config", None), "seed", 0)
-        sides = [leaf_texture(self.spec.outline, side=side, resolution=512, frame=frame,
-                              rng=seed) for side in ("upper", "lower")]
-        return self._gl_texture(sides[0]), self._gl_texture(sides[1])
+        upper = self.scene.leaf_texture("upper", resolution=512)
+        lower = self.scene.leaf_texture("lower", resolution=512)
+        return self._gl_texture(upper), None if lower is None else self._gl_texture(lower)
 
     def _gl_texture(self, img: NDArray) -> Any:
         tex = self.ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
