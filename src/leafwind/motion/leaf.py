@@ -71,7 +71,10 @@ class ChannelSpec:
     method : str
         Noise generator: ``"mpd"`` (the paper's), ``"sra"``, ``"spectral"`` or ``"exact"``.
     rate : float
-        Samples per second of the channel's table.
+        Least samples per second of the channel's table; the motion's fastest content is
+        about rate/2. The default 8 (up to ~4 Hz) reads as a leaf in a breeze; at 32 the
+        content reached past the 15 Hz that 30 fps video can show and the tip reversed
+        direction on 45 % of frames, which reads as vibration.
     """
 
     beta: float = 2.0
@@ -79,7 +82,7 @@ class ChannelSpec:
     phase: float = 0.0
     seed: int = 0
     method: str = "mpd"
-    rate: float = 32.0
+    rate: float = 8.0
 
     def __post_init__(self) -> None:
         check_real("beta", self.beta, lo=1.0, hi=3.0, lo_open=True, hi_open=True,

@@ -38,7 +38,9 @@ class NoiseChannel:
     - **phase** (s): a time offset into the loop, N(t) = loop(t + phase).
     - **rate** (samples/s): the least sampling rate of the table; the table holds
       ``2**k ≥ period · rate`` samples, evaluated between samples by monotone cubic
-      interpolation (C¹, no steps at 60 fps, and bounded by its samples).
+      interpolation (C¹, no steps at 60 fps, and bounded by its samples). The 1/f^β
+      band runs from 1/period to about rate/2; the default 8 keeps leaf motion below
+      ~4 Hz, which video at 30 fps shows as motion rather than vibration.
     - **scale**: the gain of the soft limiter. With the default 0.5 and the default
       period the RMS of ``scale · X`` is about 0.4, where tanh departs from linear by
       under 5 %, so the spectrum's shape is kept in the band of interest.
@@ -79,7 +81,7 @@ class NoiseChannel:
         beta: float = 2.0,
         period: float = 8.0,
         phase: float = 0.0,
-        rate: float = 32.0,
+        rate: float = 8.0,
         method: str = "mpd",
         seed: int | None = 0,
         scale: float = 0.5,
