@@ -335,20 +335,8 @@ def _png(rgba: NDArray[np.uint8]) -> bytes:
 
 
 def _leaf_texture_png(scene: Any, resolution: int) -> bytes:
-    c = scene.config.leaf
-    if c.texture:
-        from PIL import Image, UnidentifiedImageError
-
-        path = Path(scene.base_dir) / c.texture
-        try:
-            with Image.open(path) as im:
-                return _png(np.asarray(im.convert("RGBA")))
-        except (OSError, UnidentifiedImageError) as exc:
-            raise ExportError(f"leaf.texture: cannot read {str(path)!r}: {exc}") from None
-    from leafwind.geometry.texture import leaf_texture
-
-    return _png(leaf_texture(scene.leaf_spec.outline, side="upper", resolution=resolution,
-                             rng=scene.config.seed))
+    # The scene owns where the texture comes from (leaf.texture, leaf.photo, procedural).
+    return _png(scene.leaf_texture("upper", resolution=resolution))
 
 
 def _materials(p: GltfPacker, texture_png: bytes) -> tuple[int, int, int]:
