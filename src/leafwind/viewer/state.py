@@ -54,6 +54,7 @@ PARAMS: tuple[Param, ...] = (
     Param("motion.a", "a (helix)", -2.0, 2.0, "%.2f"),
     Param("layout.count", "leaves (canopy)", 1, 20000, "%d", integer=True),
     Param("layout.pairs", "pairs per twig", 1, 10, "%d", integer=True),
+    Param("seed", "scene seed", 0, 1000, "%d", integer=True),
 )
 
 
@@ -163,11 +164,14 @@ class Clock:
 class Probe:
     """Leaf 0's three channel values (NX, NY, NR) over time, and each channel's spectrum.
 
-    Built once per scene (on the worker) so the frame loop only interpolates a few
-    hundred samples: its cost does not grow with the number of leaves.
+    Built once per scene (on the worker) so the frame loop's cost does not grow with the
+    number of leaves. :meth:`window` is the frame loop's plot: samples on a fixed time grid
+    kept in a sliding buffer, computed a block ahead (one noise read per block of
+    ``ahead`` grid steps, not per frame), blended to the frame's exact times.
     """
 
-    def __init__(self, scene: Any) -> None:
+    def __init__(self, scene: Any, *, window: float = 5.0, samples: int = 200,
+                 ahead: int = 96) -> None:
         from leafwind.motion import ChannelDrive
         from leafwind.noise import psd
 
@@ -182,15 +186,50 @@ class Probe:
             f, p = psd(tab, fs=ch.samples_per_second, nperseg=min(tab.size, 1024))
             keep = f > 0
             self.spectra.append((f[keep], p[keep]))
+        self._log_spectra = [np.log10(np.maximum(p, 1e-30)).astype(np.float32)
+                             for _, p in self.spectra]
+        self.span = float(window)
+        self.samples = int(samples)
+        self.ahead = max(1, int(ahead))
+        self._h = self.span / (self.samples - 1)  # the grid step
+        self._k0 = 0  # grid index of the buffer's first column
+        self._buf = np.zeros((3, 0))
 
     def values(self, t: float, *, window: float = 5.0, samples: int = 200) -> NDArray:
-        """``(3, samples)`` float32 values over ``[t − window, t]``."""
+        """``(3, samples)`` float32 values over ``[t − window, t]`` (read exactly)."""
         times = np.linspace(t - window, t, samples)
         return np.stack([d(times)[0] for d in self.drives]).astype(np.float32)
 
+    def _grid(self, k_from: int, k_to: int) -> NDArray:
+        times = np.arange(k_from, k_to) * self._h
+        return np.stack([d(times)[0] for d in self.drives])
+
+    def window(self, t: float) -> NDArray:
+        """``values(t)`` for the frame loop: ``(3, samples)`` float32 over
+        ``[t − window, t]``, linear between grid samples ``window / (samples − 1)`` apart.
+
+        Playing forward reads only the new grid samples, a block at a time; a jump back
+        or beyond the buffer (seek, scrub, step back) reads the window afresh.
+        """
+        u = (float(t) - self.span) / self._h
+        ka = math.floor(u)
+        frac = u - ka
+        need = ka + self.samples + 1  # one past the last grid index the blend reads
+        end = self._k0 + self._buf.shape[1]
+        if ka < self._k0 or ka > end:  # a jump: start the buffer afresh
+            self._k0, self._buf = ka, self._grid(ka, need + self.ahead)
+        elif need > end:  # playing on: append the next block, drop what slid out
+            new = self._grid(end, need + self.ahead)
+            self._buf = np.concatenate([self._buf[:, ka - self._k0:], new], axis=1)
+            self._k0 = ka
+        i = ka - self._k0
+        a = self._buf[:, i:i + self.samples]
+        b = self._buf[:, i + 1:i + 1 + self.samples]
+        return (a + frac * (b - a)).astype(np.float32)
+
     def log_spectra(self) -> list[NDArray]:
-        """log10 power of each channel, float32 (for a small plot)."""
-        return [np.log10(np.maximum(p, 1e-30)).astype(np.float32) for _, p in self.spectra]
+        """log10 power of each channel, float32 (for a small plot); computed once."""
+        return self._log_spectra
 
 
 @dataclass
