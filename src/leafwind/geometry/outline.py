@@ -381,10 +381,14 @@ def load_outline(
       separated); non-numeric header lines are skipped.
     - **JSON** (``.json``): a list of ``[u, v]`` pairs, or an object
       ``{"points": [[u, v], ...], "units": "cm"}``.
-    - **SVG** (``.svg``): the first ``<polygon>``/``<polyline>`` ``points`` attribute or
-      ``<path>`` ``d`` (commands M, L, H, V, Z, absolute or relative; curves are not
-      supported). An SVG is read as a drawing of the upper side, tip up (like a photo):
-      drawing coordinates (x, y) become ``(u, v) = (-x, -y)``.
+    - **SVG** (``.svg``): the first ``<path>``, ``<polygon>`` or ``<polyline>`` (see
+      :mod:`leafwind.geometry.svg`): the full path grammar (lines, cubic and quadratic
+      Béziers, arcs, absolute and relative), the ``transform`` of the element and its
+      groups; curves are flattened to 1e-4 of the outline's size. An SVG is read as a
+      drawing of the upper side, tip up (like a photo): drawing coordinates (x, y) become
+      ``(u, v) = (-x, -y)``, so the attachment is the drawing's origin. When the root
+      ``<svg>`` has a ``width``/``height`` in mm, cm, in, pt, pc or px (96/in), that and
+      its ``viewBox`` give the size of a user unit; otherwise the numbers are in ``units``.
 
     Coordinates are in the leaf frame: u across, v along the midrib, the petiole attachment
     at the origin.
@@ -393,7 +397,8 @@ def load_outline(
     ----------
     path : path-like
     units : {"m", "cm", "mm", "in"}, optional
-        Unit of the file's numbers; default the JSON file's ``"units"``, else metres.
+        Unit of the file's numbers; default the JSON file's ``"units"`` or the SVG's
+        physical size, else metres. Given, it overrides the SVG's size.
     scale : float
         Extra factor applied after the unit conversion (> 0).
     tolerance, max_points, resample
@@ -413,10 +418,11 @@ def load_outline(
         raise GeometryError(f"cannot read outline file {str(path)!r}: {exc.strerror}") from None
     suffix = path.suffix.lower()
     file_units = None
+    svg_unit = None
     if suffix == ".json":
         pts, file_units = _parse_json(text, path)
     elif suffix == ".svg":
-        pts = _parse_svg(text, path)
+        pts, svg_unit = _parse_svg(text, path)
     elif suffix in (".csv", ".txt", ".tsv"):
         pts = _parse_csv(text, path)
     else:
@@ -426,7 +432,8 @@ def load_outline(
     unit = units or file_units or "m"
     if unit not in UNITS:
         raise GeometryError(f"units in {str(path)!r} must be one of {list(UNITS)}, got {unit!r}")
-    pts = _as_points(pts, f"outline in {path.name}") * (UNITS[unit] * scale)
+    factor = UNITS[unit] if units is not None or svg_unit is None else svg_unit
+    pts = _as_points(pts, f"outline in {path.name}") * (factor * scale)
     return normalize_outline(
         pts, tolerance=tolerance, max_points=max_points, resample=resample,
         name=f"outline in {path.name}",
@@ -479,67 +486,8 @@ def _parse_json(text: str, path: Path) -> tuple[NDArray[np.float64], str | None]
     return _as_points(data, f"points in {path.name}"), units
 
 
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+def _parse_svg(text: str, path: Path) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    from leafwind.geometry.svg import svg_outline
 
-
-def _parse_svg(text: str, path: Path) -> NDArray[np.float64]:
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise GeometryError(f"{path.name} is not valid SVG: {exc}") from None
-    for el in root.iter():
-        tag = el.tag.rsplit("}", 1)[-1]
-        if tag in ("polygon", "polyline") and el.get("points"):
-            nums = [float(x) for x in re.findall(_NUM, el.get("points", ""))]
-            if len(nums) % 2:
-                raise GeometryError(f"{path.name}: <{tag}> points has an odd count")
-            pts = np.array(nums).reshape(-1, 2)
-            return pts * [-1.0, -1.0]
-        if tag == "path" and el.get("d"):
-            return _svg_path(el.get("d", ""), path) * [-1.0, -1.0]
-    raise GeometryError(f"{path.name}: no <polygon>, <polyline> or <path> found")
-
-
-def _svg_path(d: str, path: Path) -> NDArray[np.float64]:
-    tokens = re.findall(rf"[A-Za-z]|{_NUM}", d)
-    pts: list[tuple[float, float]] = []
-    cur = (0.0, 0.0)
-    cmd = None
-    i = 0
-
-    def num() -> float:
-        nonlocal i
-        if i >= len(tokens) or tokens[i].isalpha():
-            raise GeometryError(f"{path.name}: path data ends early or is malformed")
-        i += 1
-        return float(tokens[i - 1])
-
-    while i < len(tokens):
-        if tokens[i].isalpha():
-            cmd = tokens[i]
-            i += 1
-            if cmd in "Zz":
-                break
-            if cmd not in "MmLlHhVv":
-                raise GeometryError(
-                    f"{path.name}: path command {cmd!r} is not supported (only M, L, H, V, Z)"
-                )
-        if cmd is None:
-            raise GeometryError(f"{path.name}: path data must start with a command")
-        rel = cmd.islower()
-        c = cmd.upper()
-        if c in "ML":
-            x, y = num(), num()
-            cur = (cur[0] + x, cur[1] + y) if rel else (x, y)
-        elif c == "H":
-            x = num()
-            cur = (cur[0] + x if rel else x, cur[1])
-        elif c == "V":
-            y = num()
-            cur = (cur[0], cur[1] + y if rel else y)
-        pts.append(cur)
-        if cmd in "Mm":
-            cmd = "l" if rel else "L"  # implicit lineto after moveto
-    return np.array(pts, dtype=np.float64).reshape(-1, 2)
+    pts, per_unit = svg_outline(text, path.name)
+    return pts * [-1.0, -1.0], per_unit
