@@ -54,7 +54,7 @@ from leafwind.motion.layouts import Layout
 from leafwind.motion.leaf import AXES, ChannelDrive, ChannelSpec, LeafMotionParams, LeafSet
 from leafwind.motion.transforms import mat_from_axis_angle, mat_inverse_rigid
 
-__all__ = ["PRESETS", "REFERENCE_SPEED", "Wind", "build_rig"]
+__all__ = ["PRESETS", "REFERENCE_SPEED", "Wind", "bank_seed", "build_rig", "loop_period"]
 
 REFERENCE_SPEED = 4.5
 REFERENCE_TURBULENCE = 0.25
@@ -172,23 +172,48 @@ def _seed_int(*key: int) -> int:
     return int(np.random.SeedSequence(list(key)).generate_state(1)[0])
 
 
-def _drive(spec: ChannelSpec, n: int, *, seed: int, axis: int, bank_size: int,
-           wind: Wind, delays: NDArray, single: bool) -> ChannelDrive:
+def bank_seed(scene_seed: int, channel_seed: int, axis: int, j: int) -> int:
+    """Seed of bank channel ``j`` of a leaf axis (0, 1, 2 = X, Y, R) in a multi-leaf rig.
+
+    Derived by :class:`numpy.random.SeedSequence` from the scene seed *and* the channel's
+    own seed, so ``motion.x.seed`` changes the X noise of every leaf (and nothing else),
+    and the same seeds give the same bytes.
+    """
+    return _seed_int(scene_seed, channel_seed, axis, j)
+
+
+def loop_period(period: float, duration: float) -> float:
+    """``period`` moved to the nearest ``duration / m`` (``m`` ≥ 1 a whole number of cycles).
+
+    A channel with that period repeats after ``duration``: ``N(t + duration) = N(t)``.
+    """
+    m = max(1, math.floor(duration / period + 0.5))
+    return duration / m
+
+
+def _looped(spec: ChannelSpec, loop: float | None) -> ChannelSpec:
+    return spec if loop is None else replace(spec, period=loop_period(spec.period, loop))
+
+
+def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int],
+           wind: Wind, axis: int, delays: NDArray, single: bool,
+           loop: float | None) -> ChannelDrive:
+    spec = _looped(spec, loop)
     if single:
         bank = (spec.channel(),)
         index = np.zeros(n, dtype=np.intp)
         offset = np.zeros(n)
     else:
-        k = max(1, min(bank_size, n))
-        bank = tuple(replace(spec, seed=_seed_int(seed, axis, j)).channel() for j in range(k))
-        g = np.random.default_rng(np.random.SeedSequence([seed, 100 + axis]))
+        k = len(seeds)
+        bank = tuple(replace(spec, seed=s).channel() for s in seeds)
+        g = np.random.default_rng(np.random.SeedSequence(offset_seed))
         # Contiguous blocks: one vectorised call per bank channel; the random offsets
         # (spread over a period) make the leaves of one block independent-looking.
         index = (np.arange(n) * k // n).astype(np.intp)
         offset = spec.period * g.random(n)
     gust = common = None
     if wind.gustiness > 0 and wind.speed > 0:
-        gust = replace(wind.gust_spec(axis), method=spec.method).channel()
+        gust = _looped(replace(wind.gust_spec(axis), method=spec.method), loop).channel()
     if wind.sync > 0:
         common = bank[0]
     return ChannelDrive(bank, index, offset, gust=gust, gust_weight=wind.gustiness if gust else 0.0,
@@ -197,7 +222,7 @@ def _drive(spec: ChannelSpec, n: int, *, seed: int, axis: int, bank_size: int,
 
 def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind | None = None,
               *, rng: RngLike = 0, variation: float = 0.2, bank_size: int = 8,
-              branch_channel: ChannelSpec | None = None) -> Rig:
+              branch_channel: ChannelSpec | None = None, loop: float | None = None) -> Rig:
     """Turn a layout at rest into a :class:`Rig` moving in ``wind``.
 
     Parameters
@@ -209,7 +234,8 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
         Default: the gentle breeze.
     rng : int
         Seed of every per-leaf draw (amplitude spread, noise offsets, bank channels),
-        drawn in leaf order, never from positions.
+        drawn in leaf order, never from positions. A leaf axis's bank channels take their
+        seeds from this seed and the axis channel's own seed (:func:`bank_seed`).
     variation : float
         Relative spread of the per-leaf amplitudes, 0-1.
     bank_size : int
@@ -217,11 +243,19 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     branch_channel : ChannelSpec, optional
         Base channel of the branch sway (default β 2.6, period 12 s: slower and smoother
         than the leaves).
+    loop : float, optional
+        A duration (s) the motion must repeat over: every channel's period (the leaves',
+        the gust's, the branch sway's and so the sync's, after the wind has scaled them)
+        becomes :func:`loop_period` of it, so poses at ``t`` and ``t + loop`` are equal.
+        None (default): the periods as given.
 
     Notes
     -----
     A layout with one leaf uses the leaf's channel specs exactly (their seeds and phases),
-    so the single-leaf scene is the paper's setting.
+    so the single-leaf scene is the paper's setting. With more leaves, each axis has a
+    bank of ``bank_size`` channels whose seeds come from ``(rng, channel seed, axis, j)``;
+    the leaves' offsets into them and their amplitude spread come from ``rng`` alone. The
+    branch sway's bank seeds come from ``rng`` alone.
     """
     if not isinstance(layout, Layout):
         raise MotionError(f"layout must be a Layout, got {type(layout).__name__}")
@@ -229,6 +263,8 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     wind = Wind() if wind is None else wind
     if not isinstance(rng, int) or isinstance(rng, bool) or rng < 0:
         raise MotionError(f"rng must be a non-negative int seed, got {rng!r}")
+    if loop is not None:
+        loop = check_real("loop", loop, lo=0.0, hi=86400.0, lo_open=True, error=MotionError)
     var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
     k = check_int("bank_size", bank_size, lo=1, hi=256, error=MotionError)
     seed = int(rng)
@@ -241,10 +277,12 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     base_pos = layout.leaf_rest[:, :3, 3]
     delays = wind.delays(base_pos)
     single = n == 1
+    kl = max(1, min(k, n))
     drives = tuple(
-        _drive(getattr(p, ax), n, seed=seed, axis=i, bank_size=k, wind=wind, delays=delays,
-               single=single)
-        for i, ax in enumerate(AXES)
+        _drive(spec, n, seeds=[bank_seed(seed, spec.seed, i, j) for j in range(kl)],
+               offset_seed=[seed, 100 + i], wind=wind, axis=i, delays=delays, single=single,
+               loop=loop)
+        for i, spec in enumerate(getattr(p, ax) for ax in AXES)
     )
     leaves = LeafSet(
         wx=np.minimum(p.wx * spread[0], math.pi), wy=np.minimum(p.wy * spread[1], math.pi),
@@ -258,9 +296,11 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     amp = np.minimum(0.35, 0.004 * wind.strength * layout.branch_length / layout.branch_thickness)
     amplitude = np.stack([amp, 0.6 * amp], -1)
     bdelay = wind.delays(layout.branch_rest[:, :3, 3])
+    kb = max(1, min(k, b))
     bdrives = tuple(
-        _drive(bspec, b, seed=seed + 1, axis=10 + i, bank_size=k, wind=wind, delays=bdelay,
-               single=False)
+        _drive(bspec, b, seeds=[_seed_int(seed + 1, 10 + i, j) for j in range(kb)],
+               offset_seed=[seed + 1, 110 + i], wind=wind, axis=10 + i, delays=bdelay,
+               single=False, loop=loop)
         for i in range(2)
     )
     branches = BranchSet(layout.parent, layout.branch_rest, layout.branch_length,

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError
 
 from leafwind.errors import ConfigError
 
@@ -117,6 +117,9 @@ class SceneConfig(_Model):
     seed: int = Field(default=0, ge=0)
     duration: float = Field(default=10.0, gt=0, le=3600)
     fps: float = Field(default=30.0, gt=0, le=1000)
+    #: Quantise every noise period to ``duration / m`` (m ≥ 1 whole cycles, the nearest)
+    #: so the motion at ``t + duration`` is the motion at ``t``: a looping clip.
+    loop: StrictBool = False
     leaf: LeafConfig = LeafConfig()
     layout: LayoutConfig = LayoutConfig()
     wind: WindConfig = WindConfig()

@@ -98,9 +98,15 @@ class Scene:
 
     @cached_property
     def rig(self) -> Rig:
-        """Branches + leaves in the wind (see :class:`leafwind.motion.Rig`)."""
-        return build_rig(self.layout, self.motion_params, self.wind, rng=self.config.seed,
-                         variation=self.config.layout.variation)
+        """Branches + leaves in the wind (see :class:`leafwind.motion.Rig`).
+
+        With ``loop = true`` every noise period (leaves, gust, branch sway, sync) is moved to
+        the nearest ``duration / m``, m ≥ 1 (:func:`leafwind.motion.wind.loop_period`), so
+        ``poses(t + duration)`` equals ``poses(t)`` and the clip loops.
+        """
+        c = self.config
+        return build_rig(self.layout, self.motion_params, self.wind, rng=c.seed,
+                         variation=c.layout.variation, loop=c.duration if c.loop else None)
 
     @cached_property
     def leaf_photo(self) -> Any:
