@@ -197,6 +197,25 @@ class ChannelDrive:
         The channel every leaf shares (read at ``t``, no offset).
     common_weight : float
         Its weight ``s`` in [0, 1]: 0 independent leaves, 1 all in phase.
+
+    Notes
+    -----
+    Why the mix is not renormalised (``Σ w_i N_i / sqrt(Σ w_i²)`` then a ``tanh``, or
+    ``tanh(Σ w_i atanh(N_i) / sqrt(Σ w_i²))``, which is exact for one channel), measured on
+    a 400-leaf canopy, X axis, gentle breeze:
+
+    - Only the sync mix lowers the spread: std 0.27 against 0.37 for the own channel at
+      g = 0.2, s = 0.3. The gust channel (period ≥ 32 s, β 2.6) already has more variance
+      than a leaf's (variance grows like period^(β−1)), so the gust mix alone is 0.89× at
+      g = 0.2 and 1.11× at g = 0.5.
+    - ``sqrt(Σ w²)`` assumes equal variances, so with the gust it overshoots: at g = 0.45
+      the renormalised N spends 5 % of the time past |N| = 0.9, where the limiter flattens
+      the peaks (std 0.37 → 0.64); a fair renormalisation needs each channel's RMS.
+    - The mix is linear on purpose: :class:`~leafwind.motion.engine.DriveReader` folds the
+      weights into the table coefficients (one cubic read per channel), and the renderer's
+      shader and the viewer repeat it. A ``tanh``/``atanh`` mix costs a transcendental per
+      read in the pose update, against its ≤ 5× ``np.copyto`` budget, and must change in
+      every copy at once to keep the GPU and CPU poses equal.
     """
 
     def __init__(self, bank: Any, index: ArrayLike, offset: ArrayLike, *, gust: Any = None,
