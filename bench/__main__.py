@@ -39,7 +39,9 @@ def main() -> None:
         rows = mod.run(quick=args.quick)
         results[name] = rows
         table = Table(title=f"{name} ({time.perf_counter() - t0:.0f} s)")
-        keys = [k for k in rows[0] if k not in ("bench",)] if rows else []
+        keys: list[str] = []
+        for r in rows:  # suites mix row kinds: show the union of their columns, in order
+            keys += [k for k in r if k not in keys]
         for k in keys:
             table.add_column(k, justify="right")
         for r in rows:
