@@ -1,8 +1,10 @@
-"""The frame loop's cheap paths give the same answers as the exact ones: the plot's sliding
-window, the structural branches' compiled poses, the cached slider values, and the panel
-(headless imgui) saying when a channel seed has no effect."""
+"""The frame loop's cheap paths give the same answers as the exact ones (the plot's sliding
+window, the cached slider values), and the panel's channel seed sliders (headless imgui,
+driven by mouse events) reshape that channel's noise for a multi-leaf layout."""
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 import pytest
@@ -59,66 +61,128 @@ def test_probe_window_follows_values_and_reads_in_blocks(canopy):
     np.testing.assert_allclose(probe.window(t), _exact(probe, t), atol=1e-6)
 
 
-def test_fast_branch_poses_match_branchset(canopy):
-    from leafwind.viewer._branches import FastBranchPoses
-
-    rig = canopy.rig
-    fast = FastBranchPoses.build(rig.branches, rig.leaves.drives)
-    if fast is None:
-        pytest.skip("motion's compiled kernels are off (numba missing or LEAFWIND_NO_JIT)")
-    times = np.array([0.0, 0.37, 5.0, 123.4])
-    np.testing.assert_allclose(fast.poses(times), rig.branches.poses(times), atol=1e-12)
-    one = fast.poses(np.array([2.5]))
-    assert fast.poses(np.array([2.5])) is one  # asked again in the same frame: cached
-    np.testing.assert_allclose(one, rig.branches.poses([2.5]), atol=1e-12)
+AXES = {"x": 0, "y": 1, "r": 2}
 
 
-def test_core_poses_values_and_seed_panel(ctx, canopy):
-    imgui = pytest.importorskip("imgui_bundle").imgui
-    from leafwind.motion import BranchSet
-    from leafwind.viewer._branches import FastBranchPoses
-    from leafwind.viewer.app import ViewerCore, build_panel, unused_note
+def _tables(scene, k):
+    """Axis ``k``'s noise: every channel of the leaves' bank for that drive."""
+    return np.concatenate([np.ravel(c.table) for c in scene.rig.leaves.drives[k].bank])
+
+
+def _frame(core, imgui, rects, mouse=None, down=None):
+    io = imgui.get_io()
+    if mouse is not None:
+        io.add_mouse_pos_event(*mouse)
+    if down is not None:
+        io.add_mouse_button_event(0, down)
+    core.tick(1 / 60)
+    imgui.new_frame()
+    from leafwind.viewer.app import build_panel
+
+    build_panel(core, imgui, fps=60.0, show_help=False, rects=rects)
+    imgui.render()
+
+
+def _settle(core, imgui, rects):
+    """Frames until the worker's newest build is the scene shown."""
+    deadline = time.monotonic() + 60
+    while core.worker.busy or core.scene.config != core.config:
+        assert time.monotonic() < deadline, "the worker did not finish"
+        time.sleep(0.01)
+        _frame(core, imgui, rects)
+
+
+def _click(core, imgui, rects, path, frac):
+    """Press and release the left button at ``frac`` of the slider ``path``'s width."""
+    x, y, w, h = rects[path]
+    pos = (x + frac * w, y + h / 2)
+    _frame(core, imgui, rects, mouse=pos)
+    _frame(core, imgui, rects, down=True)
+    _frame(core, imgui, rects, down=False)
+    _frame(core, imgui, rects, mouse=(-1.0, -1.0))
+
+
+def test_cached_values_follow_the_settings(ctx, canopy):
+    from leafwind.viewer.app import ViewerCore
 
     core = ViewerCore(canopy, ctx, size=(64, 36), quality="draft")
     try:
-        r = core.renderer
-        if isinstance(r._struct_set, FastBranchPoses):  # swapped: the same poses
-            ref = r._struct_set.branches
-            assert isinstance(ref, BranchSet)
-            np.testing.assert_allclose(r._struct_set.poses([1.25]), ref.poses([1.25]),
-                                       atol=1e-12)
-        # Cached values follow every change of the settings.
         assert core.value("motion.wx") == pytest.approx(0.30)
         core.set("motion.wx", 0.5)
         assert core.value("motion.wx") == 0.5
-        assert not core.channel_seeds_live  # 300 leaves: the scene seed draws the noise
-        assert "scene seed" in unused_note(core, "motion.r.seed")
-        assert unused_note(core, "motion.r.beta") == unused_note(core, "seed") == ""
-        imgui.create_context()
-        try:
-            io = imgui.get_io()
-            io.display_size = (640, 900)
-            io.set_ini_filename("")
-            io.fonts.get_tex_data_as_rgba32()
-            rects: dict[str, list[float]] = {}
-            for _ in range(2):
-                core.tick(1 / 60)
-                imgui.new_frame()
-                build_panel(core, imgui, fps=60.0, show_help=True, rects=rects)
-                imgui.render()
-            assert "motion.x.seed" in rects  # drawn (disabled, with its tooltip)
-        finally:
-            imgui.destroy_context()
+        core.set("motion.x.seed", 77)
+        assert core.value("motion.x.seed") == 77 and core.value("motion.wx") == 0.5
         core.worker.wait()
     finally:
         core.close()
 
 
-def test_single_leaf_keeps_channel_seeds_live(ctx):
-    from leafwind.viewer.app import ViewerCore, unused_note
+def test_channel_seed_sliders_reshape_their_channel_for_a_canopy(ctx, canopy, tmp_path):
+    imgui = pytest.importorskip("imgui_bundle").imgui
+    from leafwind.scene import load_scene
+    from leafwind.viewer.app import ViewerCore
+
+    core = ViewerCore(canopy, ctx, size=(64, 36), quality="draft")
+    imgui.create_context()
+    try:
+        io = imgui.get_io()
+        io.display_size = (640, 1400)
+        io.set_ini_filename("")
+        io.fonts.get_tex_data_as_rgba32()
+        rects: dict[str, list[float]] = {}
+        for _ in range(2):
+            _frame(core, imgui, rects)
+        assert len(core.scene.rig.leaves) == 300
+        # X's slider by the mouse (its header is open); Y's and R's (collapsed headers)
+        # through the same ViewerCore.set their sliders call.
+        for ax, k in AXES.items():
+            path = f"motion.{ax}.seed"
+            before = {j: _tables(core.scene, j) for j in AXES.values()}
+            probe_before = core.probe.values(3.0)
+            old = core.value(path)
+            if ax == "x":
+                _, y, _, h = rects[path]
+                assert 0 <= y and y + h <= io.display_size.y  # on screen, so clickable
+                _click(core, imgui, rects, path, 0.7)
+                # An enabled slider jumps to where it is pressed (its grab's padding aside).
+                assert abs(core.value(path) - 700) < 50
+            else:
+                core.set(path, old + 100 * (k + 1))
+            new = core.value(path)
+            assert new != old
+            _settle(core, imgui, rects)
+            assert getattr(core.scene.config.motion, ax).seed == new
+            # That channel's noise, only that one, is new for every leaf ...
+            for j in AXES.values():
+                same = np.array_equal(_tables(core.scene, j), before[j])
+                assert same == (j != k), (ax, j)
+            # ... and so is leaf 0's plot of it.
+            probe_after = core.probe.values(3.0)
+            for j in AXES.values():
+                moved = not np.allclose(probe_after[j], probe_before[j])
+                assert moved == (j == k), (ax, j)
+        # The saved TOML carries the three seeds, and loads to the same noise.
+        out = core.save_toml(tmp_path / "seeds.toml")
+        loaded = load_scene(out)
+        for ax, k in AXES.items():
+            assert getattr(loaded.config.motion, ax).seed == core.value(f"motion.{ax}.seed")
+            np.testing.assert_array_equal(_tables(loaded, k), _tables(core.scene, k))
+    finally:
+        imgui.destroy_context()
+        core.worker.wait()
+        core.close()
+
+
+def test_single_leaf_channel_seed_still_reshapes_its_channel(ctx):
+    from leafwind.viewer.app import ViewerCore
 
     core = ViewerCore(Scene.default(), ctx, size=(64, 36), quality="draft")
     try:
-        assert core.channel_seeds_live and unused_note(core, "motion.x.seed") == ""
+        before = _tables(core.scene, 1)
+        core.set("motion.y.seed", core.value("motion.y.seed") + 1)
+        built = core.worker.wait()
+        assert built is not None and built.scene is not None
+        assert not np.array_equal(_tables(built.scene, 1), before)
+        np.testing.assert_array_equal(_tables(built.scene, 0), _tables(core.scene, 0))
     finally:
         core.close()

@@ -120,7 +120,6 @@ class ViewerCore:
         self.renderer = Renderer(scene, size=size, samples=samples, shadow_size=shadow,
                                  detail=detail, motion=motion, ctx=ctx)
         self.home_camera = self.renderer.camera
-        self._fast_poses()
         self.clock = Clock(fps=scene.config.fps)
         self.worker = SceneWorker(scene.base_dir)
         self.probe = Probe(scene)
@@ -152,17 +151,6 @@ class ViewerCore:
         if v is _MISSING:
             v = self._values[path] = effective(self.config, path)
         return v
-
-    @property
-    def channel_seeds_live(self) -> bool:
-        """Whether the channel seeds (``motion.x.seed`` …) shape the shown scene: only with
-        one leaf; with more, every leaf's noise is drawn from the scene seed."""
-        return len(self.scene.rig.leaves) <= 1
-
-    def _fast_poses(self) -> None:
-        from leafwind.viewer._branches import speed_up_renderer
-
-        speed_up_renderer(self.renderer, self.scene)
 
     def set(self, path: str, value: Any) -> None:
         """Change one setting; the new scene is built on the worker and swapped in."""
@@ -265,7 +253,6 @@ class ViewerCore:
             elif built.config == self.config:
                 self.scene, self.probe = built.scene, built.probe
                 self.renderer.update_scene(built.scene, fade=built.fade)
-                self._fast_poses()
                 self._fade_left = _FADE_SECONDS if self.renderer.prev_weight > 0 else 0.0
         if self._fade_left > 0:
             self._fade_left = max(0.0, self._fade_left - max(dt, 1e-3))
@@ -394,35 +381,13 @@ def build_panel(core: ViewerCore, imgui: Any, *, fps: float, show_help: bool,
         imgui.end()
 
 
-#: The tooltip of a channel seed slider that has no effect (more than one leaf).
-SEED_UNUSED = ("No effect with {n} leaves: every leaf's noise is drawn from the scene seed "
-               "(layout > scene seed). A channel seed shapes only a single-leaf scene.")
-
-
-def unused_note(core: ViewerCore, path: str) -> str:
-    """Why the slider of ``path`` has no effect on the shown scene ("" when it has)."""
-    if path.startswith("motion.") and path.endswith(".seed") and not core.channel_seeds_live:
-        return SEED_UNUSED.format(n=len(core.scene.rig.leaves))
-    return ""
-
-
 def _slider(core: ViewerCore, imgui: Any, p: Any, note: Any) -> None:
     v = core.value(p.path)
-    why = unused_note(core, p.path)
-    dead = bool(why)
-    label = f"{p.label} (unused)" if dead else p.label
-    if dead:
-        imgui.begin_disabled()
     if p.integer:
-        ch, nv = imgui.slider_int(label, int(v), int(p.lo), int(p.hi))
+        ch, nv = imgui.slider_int(p.label, int(v), int(p.lo), int(p.hi))
     else:
-        ch, nv = imgui.slider_float(label, float(v), p.lo, p.hi, p.fmt)
+        ch, nv = imgui.slider_float(p.label, float(v), p.lo, p.hi, p.fmt)
     note(p.path)
-    if dead:
-        imgui.end_disabled()
-        if imgui.is_item_hovered(imgui.HoveredFlags_.allow_when_disabled):
-            imgui.set_tooltip(why)
-        return
     if ch:
         core.set(p.path, int(nv) if p.integer else float(nv))
 
@@ -618,7 +583,6 @@ class _WindowInput:
             if built is not None and built.scene is not None:
                 core.scene, core.probe = built.scene, built.probe
                 core.renderer.update_scene(built.scene)
-                core._fast_poses()
         elif a.name == "video":
             core.toggle_video(a.arg or None)
         elif a.name == "pause":
