@@ -59,3 +59,47 @@ def test_rng_normalisation() -> None:
     for bad in (-1, 1.5, "seed", True):
         with pytest.raises(LeafwindError, match="rng"):
             as_generator(bad)  # type: ignore[arg-type]
+
+
+def test_writer_errors_are_one_clear_error(tmp_path: Path) -> None:
+    from leafwind.errors import ExportError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ExportError, match=r"cannot write .*is not a folder|cannot create folder"):
+        write_bytes_atomic(blocker / "x.bin", b"1")
+    (tmp_path / "d.bin").mkdir()
+    with pytest.raises(ExportError, match="it is a folder"):
+        write_bytes_atomic(tmp_path / "d.bin", b"1")
+    write_bytes_atomic(tmp_path / "new" / "deeper" / "x.bin", b"1")  # parents are created
+    assert (tmp_path / "new" / "deeper" / "x.bin").read_bytes() == b"1"
+
+
+def test_cli_os_errors_are_one_line(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = subprocess.run(
+        [sys.executable, "-m", "leafwind", "noise", "--beta", "2", "-o", str(blocker / "x.npy")],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("leafwind: error: cannot write"), proc.stderr
+
+
+def test_ctrl_c_says_so_and_leaves_nothing(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    out = tmp_path / "big.npy"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "leafwind", "noise", "--beta", "2", "--levels", "26",
+         "--count", "2", "-o", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

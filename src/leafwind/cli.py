@@ -249,7 +249,8 @@ def mesh_cmd(
     detail: Annotated[int, typer.Option(help="Grid divisions along the lamina (0: outline only).")
                       ] = 0,
     max_triangles: Annotated[
-        int | None, typer.Option(help="Level of detail: at most this many triangles per side.")
+        int | None, typer.Option(help="Level of detail: at most this many triangles per side "
+                                      "(at least 4).")
     ] = None,
     texture_size: Annotated[int, typer.Option(help="Procedural texture size, pixels.")] = 512,
     seed: Annotated[int, typer.Option(help="Seed of the procedural texture.")] = 0,
@@ -385,7 +386,15 @@ def main(argv: list[str] | None = None) -> int:
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         typer.echo(f"leafwind: error: {_one_line(message)}", err=True)
         return 1
-    return int(result) if isinstance(result, int) else 0
+    except OSError as exc:
+        # The last net for file-system failures no command anticipated: still one line.
+        where = f"{exc.filename!r}: " if getattr(exc, "filename", None) else ""
+        typer.echo(f"leafwind: error: {where}{exc.strerror or exc}", err=True)
+        return 1
+    code = int(result) if isinstance(result, int) else 0
+    if code == 130:  # typer turns Ctrl-C inside a command into exit status 130
+        typer.echo("leafwind: interrupted; outputs are written whole or not at all", err=True)
+    return code
 
 
 def _one_line(message: str) -> str:
