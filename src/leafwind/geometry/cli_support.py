@@ -2,20 +2,106 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import math
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from leafwind._io import write_bytes_atomic
-from leafwind._validate import check_real
+from leafwind._io import atomic_path
+from leafwind._validate import check_choice, check_int, check_real
 from leafwind.errors import GeometryError
 from leafwind.geometry.export import glb_bytes, leaf_parts, obj_files
+from leafwind.geometry.image import _ENDS
 from leafwind.geometry.leaf import LeafSpec, default_leaf
 from leafwind.geometry.outline import load_outline
 from leafwind.geometry.uv import TextureFrame
 
-__all__ = ["run_mesh"]
+__all__ = ["MIN_TRIANGLES", "check_output_path", "run_mesh", "write_files_atomic"]
+
+#: The fewest triangles per side ``leafwind mesh --max-triangles`` accepts: fewer draws a
+#: leaf as a lone triangle or a diamond, not a leaf.
+MIN_TRIANGLES = 4
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def check_output_path(path: str | os.PathLike[str], *, error: type[Exception] = GeometryError
+                      ) -> Path:
+    """Check, before any work, that a file can be written at ``path``; return it.
+
+    The path must not be a folder, and its nearest existing folder must take a new file
+    (probed with a temporary file that is removed at once, so a read-only mount, a parent
+    that is a file or ``/proc`` all fail here with the OS's words). Raises ``error`` as
+    ``cannot write 'PATH': REASON``.
+    """
+    target = Path(path)
+
+    def fail(reason: str) -> None:
+        raise error(f"cannot write {str(target)!r}: {reason}")
+
+    if target.is_dir():
+        fail(os.strerror(errno.EISDIR))
+    folder = target.parent if str(target.parent) else Path(".")
+    while not folder.exists():
+        if folder == folder.parent:
+            break
+        folder = folder.parent
+    if not folder.is_dir():
+        fail(f"{str(folder)!r} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".leafwind-probe-", dir=folder)
+    except OSError as exc:
+        fail(exc.strerror or type(exc).__name__)
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return target
+
+
+def write_files_atomic(files: dict[Path, bytes], *, error: type[Exception] = GeometryError
+                       ) -> list[Path]:
+    """Write several files as one set: all of them, or none.
+
+    Each file goes to a temporary file beside it; only when every one is written are they
+    renamed into place, the first key last (the main file: its presence means the set is
+    complete). If anything fails, the temporary files are removed and so are the files
+    this call had already put in place that did not exist before; files that were there
+    before are never removed. An ``OSError`` becomes ``error`` as
+    ``cannot write 'PATH': REASON``.
+    """
+    order = list(files)
+    existed = {p: os.path.lexists(p) for p in order}
+    current = order[0]
+    try:
+        with contextlib.ExitStack() as stack:
+            # Entered first, renamed last (ExitStack unwinds in reverse).
+            tmps = []
+            for p in order:
+                current = p
+                tmps.append(stack.enter_context(atomic_path(p)))
+            for p, tmp in zip(order, tmps, strict=True):
+                current = p
+                with open(tmp, "wb") as fh:
+                    fh.write(files[p])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            current = order[-1]
+    except BaseException as exc:
+        for p in order:
+            if not existed[p] and os.path.isfile(p):
+                with contextlib.suppress(OSError):
+                    os.unlink(p)
+        if isinstance(exc, OSError):
+            raise error(f"cannot write {str(current)!r}: "
+                        f"{exc.strerror or type(exc).__name__}") from None
+        raise
+    return order
 
 
 def _read_texture(path: Path) -> np.ndarray:
@@ -54,6 +140,20 @@ def run_mesh(
         raise GeometryError(f"--preview must end in .png, got {str(preview)!r}")
     if outline is not None and image is not None:
         raise GeometryError("give --outline or --image, not both")
+    if length is not None:
+        check_real("--length", length, lo=0.0, lo_open=True, error=GeometryError)
+    if petiole_end is not None:
+        check_choice("--petiole-end", petiole_end, _ENDS, error=GeometryError)
+    given = [f for f, v in (("--length", length), ("--petiole-end", petiole_end))
+             if v is not None]
+    if image is None and given:
+        raise GeometryError(f"{' and '.join(given)} only appl{'ies' if len(given) == 1 else 'y'}"
+                            " with --image (a leaf traced from a photo)")
+    if max_triangles is not None:
+        check_int("--max-triangles", max_triangles, lo=MIN_TRIANGLES, error=GeometryError)
+    check_output_path(output)
+    if preview is not None:
+        check_output_path(preview)
     check_real("--fold", fold_deg, lo=-90.0, hi=90.0, error=GeometryError)
     check_real("--curl", curl_deg, lo=-360.0, hi=360.0, error=GeometryError)
     spec = default_leaf()
@@ -83,19 +183,30 @@ def run_mesh(
 
         preview_bytes = preview_png(spec.outline, parts[0].texture, detail=detail,
                                     fold=math.radians(fold_deg), frame=frame)
-    # Everything is built: now write, main file last.
-    written = []
+    # Everything is built: check every path, then write them as one set, main file last.
+    out: dict[Path, bytes] = {}
     if isinstance(files, bytes):
-        written.append(write_bytes_atomic(output, files))
+        out[output] = files
     else:
-        for name in sorted(files, key=lambda n: n == output.name):
-            written.append(write_bytes_atomic(output.with_name(name), files[name]))
+        out[output] = files[output.name]
+        out.update((output.with_name(n), b) for n, b in sorted(files.items())
+                   if n != output.name)
     if preview_bytes is not None:
-        written.append(write_bytes_atomic(preview, preview_bytes))
+        out[preview] = preview_bytes  # type: ignore[index]
+    seen: set[str] = set()
+    for p in out:
+        key = os.path.normcase(os.path.abspath(p))
+        if key in seen:
+            raise GeometryError(f"two outputs would be the same file: {str(p)!r}")
+        seen.add(key)
+        check_output_path(p)
+    written = write_files_atomic(out)
+    written = written[1:] + written[:1]  # report the main file last, as it was put in place
     lam = parts[0].mesh
     return [
         f"{spec.name}: lamina {spec.lamina_length * 100:.1f} x {spec.lamina_width * 100:.1f} cm,"
-        f" {len(spec.outline)} key points, {lam.triangle_count} triangles per side;"
+        f" {_plural(len(spec.outline), 'key point')},"
+        f" {_plural(lam.triangle_count, 'triangle')} per side;"
         f" petiole {spec.petiole_length * 100:.1f} cm",
         *(f"wrote {p}" for p in written),
     ]
