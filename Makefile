@@ -50,7 +50,7 @@ check-threejs: $(STAMP) $(NODE_STAMP)
 # Blender's own glTF importer (Debian: apt-get install blender python3-numpy): export a
 # 16-leaf canopy with the poses leafwind computes beside it (out/blender.json), import it in
 # Blender headless, compare hierarchy, keyframes and world matrices; prints a VERDICT line.
-# tests/export/test_blender.py runs the same in `make test` where blender is installed.
+# A separate target, not part of `make test`: Blender is a large install that CI does not need.
 check-blender: $(STAMP)
 	mkdir -p out
 	$(BIN)/python tools/blender_expect.py out/blender.glb

@@ -1,7 +1,7 @@
 """The lamina: the outline triangulated (earcut), textured, optionally refined and bent.
 
 The paper draws the lamina as the N-gon of the traced boundary points with per-point texture
-coordinates (PAPER.md §1). :func:`lamina_mesh` does that with an ear-clipping triangulation
+coordinates (docs/method.md §1). :func:`lamina_mesh` does that with an ear-clipping triangulation
 and adds what the motion model and the renderer need: interior vertices so the lamina can
 bend (a fold about the midrib, a curl along it), both sides, and a cheap level of detail.
 

@@ -1,7 +1,7 @@
 """The petiole: a straight tapered cylinder (``gluCylinder``) or a tube bent along a curve.
 
 The paper draws the petiole with ``gluCylinder(quadric, base, top, height, slices, stacks)``
-(PAPER.md §1). :func:`petiole_mesh` builds exactly that surface: along +Z from z = 0 to
+(docs/method.md §1). :func:`petiole_mesh` builds exactly that surface: along +Z from z = 0 to
 z = height, so in the leaf frame its far end meets the lamina's attachment at
 ``(0, 0, petiole_length)``. :func:`bent_petiole_mesh` sweeps the same tube along a cubic
 curve from the fixed base to a moving end, for a lamina that has moved.

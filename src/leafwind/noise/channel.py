@@ -27,7 +27,7 @@ class NoiseChannel:
     by a soft limiter that is linear near zero, ``N = tanh(scale · X)``, never by hard
     clipping.
 
-    Semantics (PAPER.md §6):
+    Semantics (docs/method.md §6):
 
     - **period** (s): the length of one realisation. Its lowest frequency is 1/period,
       and N(t + period) = N(t): the animation loops after one period. X is fBm with
