@@ -1,9 +1,9 @@
 """A whole leaf: its outline and petiole sizes (:class:`LeafSpec`) and its meshes.
 
-The default is *Cornus walteri* (docs/method.md §1), shipped as ``leafwind/data/cornus_walteri.json``:
-64 key points of a broad-ovate lamina with an acuminate tip and entire margin, 9.5 cm long and
-5.8 cm wide, on a 3.5 cm petiole, within the paper's ranges (lamina 6-13 cm x 3-9 cm, petiole
-2-6.5 cm).
+The default is *Cornus walteri* (docs/method.md §1), shipped as
+``leafwind/data/cornus_walteri.json``: 64 key points of a broad-ovate lamina with an
+acuminate tip and entire margin, 9.5 cm long and 5.8 cm wide, on a 3.5 cm petiole, within
+the paper's ranges (lamina 6-13 cm x 3-9 cm, petiole 2-6.5 cm).
 """
 
 from __future__ import annotations
