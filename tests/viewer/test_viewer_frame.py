@@ -186,3 +186,33 @@ def test_single_leaf_channel_seed_still_reshapes_its_channel(ctx):
         np.testing.assert_array_equal(_tables(built.scene, 0), _tables(core.scene, 0))
     finally:
         core.close()
+
+
+def test_failed_writes_while_running_show_on_the_status_line_and_the_viewer_goes_on(
+        ctx, tmp_path, capsys):
+    from leafwind.viewer.app import ViewerCore
+
+    save_to = tmp_path / "s.toml"
+    core = ViewerCore(Scene.default(), ctx, size=(64, 36), quality="draft", save_to=save_to)
+    try:
+        core.tick(0.0)
+        core.draw()
+        save_to.mkdir()  # the folder appears after start: Ctrl+S cannot write there now
+        assert core.save_toml() is None
+        assert "cannot write" in core.error and str(save_to) in core.error
+        (tmp_path / "shot.png").mkdir()
+        assert core.screenshot(tmp_path / "shot.png") is None
+        assert "shot.png" in core.error
+        (tmp_path / "v.mp4").mkdir()
+        core.toggle_video(tmp_path / "v.mp4")
+        assert core.video is None and "v.mp4" in core.error
+        err = capsys.readouterr().err
+        assert err.count("\n") == 3 and "the viewer goes on" in err
+        # Still running: the next frame draws, and a good path saves and clears the error.
+        core.tick(1 / 30)
+        core.draw()
+        assert core.save_toml(tmp_path / "ok.toml") == tmp_path / "ok.toml"
+        assert core.error == "" and core.status == f"saved {tmp_path / 'ok.toml'}"
+        assert core.screenshot(tmp_path / "ok.png") == tmp_path / "ok.png"
+    finally:
+        core.close()

@@ -110,3 +110,17 @@ def test_parse_action():
     for bad in ("x:quit", "1", "1:explode", "-1:quit"):
         with pytest.raises(LeafwindError, match="--at"):
             parse_action(bad)
+
+
+def test_unknown_keys_say_what_was_meant():
+    cfg = load_scene_config()
+    with pytest.raises(ConfigError, match=r"motion\.wxx: unknown key; did you mean 'motion\.wx'"):
+        with_value(cfg, "motion.wxx", 1.0)
+    with pytest.raises(ConfigError, match=r"wind\.azimut: .*did you mean 'wind\.azimuth'"):
+        with_value(cfg, "wind.azimut", 1.0)
+    with pytest.raises(ConfigError, match="nokey: unknown key; allowed keys: seed"):
+        with_value(cfg, "nokey", 1.0)
+    with pytest.raises(ConfigError, match=r"motion\.wx\.q: .*motion\.wx is a value"):
+        with_value(cfg, "motion.wx.q", 1.0)
+    with pytest.raises(ConfigError, match=r"wind\.azimuth: must be a valid number, got 'abc'"):
+        with_value(cfg, "wind.azimuth", "abc")

@@ -160,3 +160,30 @@ def test_missing_extra_names_the_install_line(display):
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 1
     assert out.stderr.count("\n") == 1 and "pip install 'leafwind[viewer]'" in out.stderr
+
+
+@pytest.mark.parametrize(("at", "words"), [
+    (["1:save"], "Is a directory"),                                   # --save-to is a folder
+    (["1:set=motion.wx=abc"], "motion.wx: must be a valid number, got 'abc'"),
+    (["1:set=nokey=1"], "nokey: unknown key; allowed keys: seed"),
+    (["1:set=motion.wxx=1"], "motion.wxx: unknown key; did you mean 'motion.wx'?"),
+    (["1:set=motion.x.beta=3.5"], "motion.x.beta: must be < 3"),
+    (["1:set=motion.wx"], "set needs key.path=value"),
+    (["1:screenshot=DIR"], "Is a directory"),
+    (["1:video=DIR/x.avi"], "must end in .mp4 or .gif"),
+    (["1:quit=now"], "quit takes no argument"),
+])
+def test_bad_save_to_and_actions_are_one_line_before_the_window(display, tmp_path, at, words):
+    folder = tmp_path / "d.toml"
+    folder.mkdir()
+    save_to = folder if at == ["1:save"] else tmp_path / "s.toml"
+    args = [a.replace("DIR", str(folder)) for a in at]
+    out = subprocess.run(
+        [*VIEW, "--save-to", str(save_to), *(x for a in args for x in ("--at", a)),
+         "--at", "2:quit"], env=_env(display), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1, out.stderr
+    assert out.stderr.count("\n") == 1 and out.stderr.startswith("leafwind: error: ")
+    assert words in out.stderr
+    if at[0].startswith("1:set"):
+        assert f"--at {at[0]!r}" in out.stderr
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["d.toml"]  # nothing written

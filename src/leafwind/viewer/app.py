@@ -26,7 +26,8 @@ import numpy as np
 from leafwind.errors import LeafwindError, RenderError
 from leafwind.viewer.state import PARAMS, Clock, Probe, SceneWorker, effective, with_value
 
-__all__ = ["HELP", "Action", "ViewerCore", "parse_action", "run_viewer"]
+__all__ = ["HELP", "Action", "ViewerCore", "check_actions", "check_video_path", "parse_action",
+           "run_viewer"]
 
 #: The on-screen help: key → what it does.
 HELP: tuple[tuple[str, str], ...] = (
@@ -50,6 +51,7 @@ HELP: tuple[tuple[str, str], ...] = (
 _LAYOUTS = ("single", "twig", "canopy")
 _MISSING = object()
 _FADE_SECONDS = 0.4
+_WINDOW_PNG = "leafwind-view-window.png"
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,50 @@ def parse_action(text: str) -> Action:
         raise LeafwindError(f"--at must look like TIME:ACTION[=ARG] with TIME ≥ 0 and ACTION "
                             f"one of {', '.join(_ACTIONS)}, got {text!r}")
     return Action(tt, name, arg)
+
+
+def _text(a: Action) -> str:
+    return f"{a.t:g}:{a.name}" + (f"={a.arg}" if a.arg else "")
+
+
+def check_video_path(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`LeafwindError` unless ``leafwind render`` could write ``path``."""
+    from leafwind.export.video import output_format
+    from leafwind.geometry.cli_support import check_output_path
+
+    if output_format(path) != "frames":
+        check_output_path(path, error=LeafwindError)
+
+
+def check_actions(actions: list[Action] | tuple[Action, ...], *,
+                  save_to: str | os.PathLike[str], config: Any = None) -> None:
+    """Check, before the window opens, every path the viewer may write and every scripted
+    action: ``save_to`` (and so the screenshots beside it), each action's file, and each
+    ``set=key.path=value`` against ``config`` (applied in order, as the script will), with
+    the scene files' key-path messages. Raises :class:`LeafwindError`, one line."""
+    from leafwind.geometry.cli_support import check_output_path
+
+    check_output_path(save_to, error=LeafwindError)
+    cfg = config
+    for a in sorted(actions, key=lambda a: a.t):
+        where = f"--at {_text(a)!r}"
+        try:
+            if a.name in ("screenshot", "window", "save") and a.arg:
+                check_output_path(a.arg, error=LeafwindError)
+            elif a.name == "window":
+                check_output_path(_WINDOW_PNG, error=LeafwindError)
+            elif a.name == "video":
+                check_video_path(a.arg or Path(save_to).with_suffix(".mp4"))
+            elif a.name in ("pause", "play", "quit") and a.arg:
+                raise LeafwindError(f"{a.name} takes no argument, got {a.arg!r}")
+            elif a.name == "set":
+                key, eq, value = a.arg.partition("=")
+                if not key or not eq:
+                    raise LeafwindError("set needs key.path=value, e.g. set=motion.wx=0.3")
+                if cfg is not None:
+                    cfg = with_value(cfg, key, _number(value))
+        except LeafwindError as exc:
+            raise type(exc)(f"{where}: {' '.join(str(exc).split())}") from None
 
 
 @dataclass
@@ -177,19 +223,36 @@ class ViewerCore:
                                       fov=cam.fov).model_dump()
         return SceneConfig.model_validate(data)
 
-    def save_toml(self, path: str | os.PathLike[str] | None = None) -> Path:
+    def save_toml(self, path: str | os.PathLike[str] | None = None) -> Path | None:
+        """Write the settings as a scene TOML (default ``save_to``); returns the path, or
+        None when the write failed (the error is on the status line, :attr:`error`)."""
         from leafwind._io import write_bytes_atomic
         from leafwind.scene import scene_toml
 
         out = Path(path) if path else self.save_to
-        write_bytes_atomic(out, scene_toml(self.saved_config()).encode("utf-8"))
-        self.status = f"saved {out}"
+        try:
+            write_bytes_atomic(out, scene_toml(self.saved_config()).encode("utf-8"))
+        except (OSError, LeafwindError) as exc:
+            self._failed(out, exc)
+            return None
+        self.status, self.error = f"saved {out}", ""
         print(f"saved {out}", flush=True)
         return out
 
+    def _failed(self, path: Path, exc: BaseException) -> None:
+        """A write that failed while the viewer runs: say so on the status line (and on
+        stderr, for scripts) and keep running."""
+        if isinstance(exc, OSError):
+            msg = f"cannot write {str(path)!r}: {exc.strerror or type(exc).__name__}"
+        else:
+            msg = " ".join(str(exc).split())
+        self.error = msg
+        print(f"leafwind: {msg} (the viewer goes on)", file=sys.stderr, flush=True)
+
     def screenshot(self, path: str | os.PathLike[str] | None = None, *,
-                   image: np.ndarray | None = None) -> Path:
-        """The last frame (the 3-D view, without the panel) as a PNG."""
+                   image: np.ndarray | None = None) -> Path | None:
+        """The last frame (the 3-D view, without the panel) as a PNG; returns the path, or
+        None when the write failed (the error is on the status line)."""
         from PIL import Image
 
         from leafwind._io import write_bytes_atomic
@@ -200,8 +263,12 @@ class ViewerCore:
         img = self.renderer.read() if image is None else image
         buf = io.BytesIO()
         Image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG")
-        out = write_bytes_atomic(path, buf.getvalue())
-        self.status = f"saved {out} (t = {self.frame_t:.3f} s)"
+        try:
+            out = write_bytes_atomic(path, buf.getvalue())
+        except (OSError, LeafwindError) as exc:
+            self._failed(Path(path), exc)
+            return None
+        self.status, self.error = f"saved {out} (t = {self.frame_t:.3f} s)", ""
         print(f"screenshot {out} t={self.frame_t!r}", flush=True)
         return out
 
@@ -217,9 +284,16 @@ class ViewerCore:
             self.status = "video cancelled"
             return
         out = Path(path) if path else self.save_to.with_suffix(".mp4")
+        try:
+            check_video_path(out)
+        except LeafwindError as exc:
+            self._failed(out, exc)
+            return
         fd, tmp = tempfile.mkstemp(prefix="leafwind-view-", suffix=".toml")
         os.close(fd)
-        self.save_toml(tmp)
+        if self.save_toml(tmp) is None:
+            Path(tmp).unlink(missing_ok=True)
+            return
         cmd = [sys.executable, "-m", "leafwind.viewer._job", tmp, str(out), self.quality]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         job = VideoJob(out, proc, toml=Path(tmp))
@@ -420,13 +494,17 @@ def run_viewer(scene_path: str | os.PathLike[str] | None = None, *,
     """Open the viewer window on a scene file (None: the default scene) and run it.
 
     ``actions`` script it (screenshots, saves, parameter changes, quit at scene times).
-    Raises :class:`LeafwindError` when the extra is missing or no display is there.
+    Raises :class:`LeafwindError` when the extra is missing or no display is there, and,
+    before the window opens, for a path the viewer could not write or a bad action (see
+    :func:`check_actions`). Writes that fail later show on the status line instead.
     """
     from leafwind.scene import load_scene
 
+    check_actions(actions, save_to=save_to)  # paths and syntax first: no scene needed
     _check_display()
     mglw, imgui, Window, ImguiRenderer = _import_window()
     scene = load_scene(scene_path)
+    check_actions(actions, save_to=save_to, config=scene.config)
     try:
         wnd = Window(size=size, title="leafwind view", gl_version=(3, 3), vsync=False,
                      resizable=True, aspect_ratio=None)
@@ -571,7 +649,7 @@ class _WindowInput:
         if a.name == "screenshot":
             core.screenshot(a.arg or None)
         elif a.name == "window":
-            self._window_png(a.arg or "leafwind-view-window.png")
+            self._window_png(a.arg or _WINDOW_PNG)
         elif a.name == "save":
             core.save_toml(a.arg or None)
         elif a.name == "set":

@@ -80,18 +80,25 @@ def with_value(cfg: SceneConfig, path: str, value: Any) -> SceneConfig:
     data = _dump(cfg)
     keys = path.split(".")
     if path == "wind.azimuth":
-        a = math.radians(float(value))
+        try:
+            a = math.radians(float(value))
+        except (TypeError, ValueError):
+            raise ConfigError(f"{path}: must be a valid number, got {value!r}") from None
+        if not math.isfinite(a):
+            raise ConfigError(f"{path}: must be a finite number, got {value!r}")
         keys, value = ["wind", "direction"], (math.cos(a), 0.0, math.sin(a))
     elif path == "wind.preset":
         for k in ("speed", "gustiness", "turbulence"):
             data["wind"][k] = None
     node = data
-    for k in keys[:-1]:
-        if not isinstance(node.get(k), dict):
-            raise ConfigError(f"{path}: unknown key")
-        node = node[k]
-    if keys[-1] not in node:
-        raise ConfigError(f"{path}: unknown key")
+    for i, k in enumerate(keys):
+        last = i == len(keys) - 1
+        if k not in node:
+            raise ConfigError(_unknown(keys[:i], k, node))
+        if not last and not isinstance(node[k], dict):
+            raise ConfigError(_unknown(keys[:i + 1], keys[i + 1], node[k]))
+        if not last:
+            node = node[k]
     node[keys[-1]] = value
     new = _validate(data, True)
     # Keep "camera is set" as it was (the renderer frames the scene when it is not).
@@ -99,6 +106,22 @@ def with_value(cfg: SceneConfig, path: str, value: Any) -> SceneConfig:
         fields = set(new.model_fields_set) - {"camera"}
         new = SceneConfig.model_construct(_fields_set=fields, **dict(new))
     return new
+
+
+def _unknown(parent: list[str], key: str, node: Any) -> str:
+    """``a.b.key: unknown key; did you mean 'a.b.kee'?``, as the scene files say it."""
+    import difflib
+
+    path = ".".join([*parent, key]) or "(top level)"
+    if not isinstance(node, dict):
+        return f"{path}: unknown key ({'.'.join(parent)} is a value, not a table)"
+    known = [k for k in node if k != "direction" or parent != ["wind"]]
+    if parent == ["wind"]:
+        known = ["azimuth", "direction", *known]
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    if close:
+        return f"{path}: unknown key; did you mean {'.'.join([*parent, close[0]])!r}?"
+    return f"{path}: unknown key; allowed keys: {', '.join(known)}"
 
 
 def effective(cfg: SceneConfig, path: str) -> float:
