@@ -122,7 +122,9 @@ def noise_cmd(
         save_png(plot, png)  # type: ignore[arg-type]
     console = Console(stderr=False, highlight=False)
     console.print(f"wrote {out_path} {x.shape} {x.dtype}")
-    if b is not None and h is not None:
+    if b is not None and h is not None and len(b) == 1:
+        console.print(f"fitted beta = {b[0]:.3f}   H = {h[0]:.3f}   (1 series)")
+    elif b is not None and h is not None:
         console.print(f"fitted beta = {b.mean():.3f} ± {b.std():.3f}   "
                       f"H = {h.mean():.3f} ± {h.std():.3f}   over {len(b)} series")
     else:
@@ -152,6 +154,7 @@ def scene_check_cmd(
     from leafwind.scene import load_scene
 
     scene = load_scene(file)
+    scene.check()  # what render / export build: outline, photo, texture file
     rig = scene.rig
     c = scene.config
     typer.echo(f"{file}: ok: {scene.n_leaves} leaves on {len(rig.branches)} branches, "
@@ -176,10 +179,30 @@ def poses_cmd(
         bool, typer.Option("--compare-helix", help="Add the with/without coupling panel.")
     ] = False,
 ) -> None:
-    """Compute every leaf's poses (eqs. 9-13 and the hierarchy) and write them as .npz."""
-    from leafwind.scene import load_scene
-    from leafwind.scene.cli_support import run_poses
+    """Compute every leaf's poses (equations 9-13, on the branch hierarchy); write an .npz.
 
+    The .npz holds, for L leaves, T frames and B branches (float64; metres, seconds,
+    radians; +Y up):
+
+    
+      times         (T,)           frame times, s
+      world         (L, T, 4, 4)   lamina world transform = branch · attachment · local
+      local         (L, T, 4, 4)   T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR)
+      noise         (L, 3, T)      NX, NY, NR, each in [-1, 1]
+      angles        (L, T, 3)      θX, θY, θR, rad (eqs. 9, 10, 13; θX > 0: tip down)
+      displacement  (L, T, 2)      SX, SY, m (eqs. 11, 12)
+      WX WY WR DX DY a  (L,)       the motion parameters of each leaf
+      attachment    (L, 4, 4)      leaf frame on its twig; branch_index (L,) int
+      branch_parent (B,) int       parent branch (-1: the world); leaf_scale (L,)
+      seed, fps, scene             scene seed, frame rate, the scene as JSON text
+      bank_* ...                   every noise channel per axis (see docs/poses.md)
+
+    Every array, with bank_*: docs/poses.md.
+    """
+    from leafwind.scene import load_scene
+    from leafwind.scene.cli_support import check_time_options, run_poses
+
+    check_time_options(duration, fps)
     scene = load_scene(scene_file)
     changes = {k: v for k, v in (("duration", duration), ("fps", fps), ("seed", seed))
                if v is not None}
@@ -276,8 +299,12 @@ def render_cmd(
         Path | None, typer.Argument(help="Scene TOML file (default: the embedded scene).")
     ] = None,
     output: Annotated[
-        Path, typer.Option("--output", "-o", help="out.mp4, out.gif, or a folder for PNGs.")
-    ] = Path("leafwind.mp4"),
+        str | None, typer.Option(
+            "--output", "-o",
+            help="out.mp4 or out.gif, or a folder for PNG frames: a path ending in / "
+                 "(frames/) or an existing folder. Default: the scene's [output] path, "
+                 "relative to the scene file's folder.")
+    ] = None,
     duration: Annotated[float | None, typer.Option(help="Seconds (default: scene's).")] = None,
     fps: Annotated[float | None, typer.Option(help="Frames per second (default: scene's).")] = None,
     size: Annotated[str | None, typer.Option(help="WIDTHxHEIGHT, e.g. 1280x720.")] = None,
@@ -289,50 +316,11 @@ def render_cmd(
     ] = None,
 ) -> None:
     """Render a scene's leaves in the wind to a video (OpenGL, headless)."""
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from leafwind.render.cli_support import run_render
 
-    from leafwind.export.video import output_format
-    from leafwind.render.job import parse_size, render_video
-    from leafwind.scene import load_scene
-
-    output_format(output)
-    dims = parse_size(size) if size is not None else None
-    sc = load_scene(scene)
-    if seed is not None:
-        sc = sc.with_(seed=seed)
-    console = Console(stderr=True, highlight=False)
-    columns = (TextColumn("rendering"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[fps]} fps"), TimeElapsedColumn(), TextColumn("ETA"),
-               TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=True) as bar:
-        task = bar.add_task("render", total=None, fps="-")
-        import time as _time
-
-        start = _time.perf_counter()
-
-        def progress(done: int, total: int) -> None:
-            rate = done / max(_time.perf_counter() - start, 1e-9)
-            bar.update(task, completed=done, total=total, fps=f"{rate:.1f}")
-
-        res = render_video(sc, output, duration=duration, fps=fps, size=dims, quality=quality,
-                           motion=motion, poster=str(poster) if poster else None,
-                           progress=progress)
-    out = Console(highlight=False)
-    if res.motion_fallback is not None:
-        out.print(f"note: GPU motion cannot pose this rig ({res.motion_fallback}); "
-                  f"used CPU motion", markup=False)
-    out.print(f"wrote {res.path} ({res.frames} frames, {res.size[0]}x{res.size[1]}, "
-              f"{res.fps:g} fps) in {res.seconds:.1f} s ({res.frames / res.seconds:.1f} fps)")
-    if res.poster is not None:
-        out.print(f"wrote {res.poster}")
+    for line in run_render(scene=scene, output=output, duration=duration, fps=fps, size=size,
+                           seed=seed, quality=quality, motion=motion, poster=poster):
+        typer.echo(line)
 
 
 # ---------------------------------------------------------------------- view

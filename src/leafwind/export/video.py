@@ -1,17 +1,28 @@
 """Frames to files: MP4 (libx264), GIF or a folder of PNGs, streamed and atomic.
 
 Frames arrive one at a time (``(H, W, 3)`` uint8) and go straight to the encoder, so
-memory stays flat however long the video. Every output is written under a temporary name
-beside the target and renamed at the end (:func:`leafwind._io.atomic_path`); an
-interrupted or failed render leaves no partial file and the previous file untouched.
+memory stays flat however long the video. A video is written under a temporary name
+beside the target and renamed at the end (:func:`leafwind._io.atomic_path`); PNG frames
+are written into a temporary folder and moved into the target folder at the end. An
+interrupted or failed render leaves no partial file and the previous output untouched.
 No OpenGL here: this module takes arrays.
+
+Which output a path names (:func:`output_format`):
+
+- ``*.mp4`` (``.m4v``, ``.mov``) or ``*.gif``: a video file; an existing folder of that
+  name is an error;
+- a path ending in ``/``, or an existing folder without a video suffix: a folder of
+  ``frame_00000.png``, ... (created if missing);
+- anything else (``out``, ``x.avi``) is an error.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import queue
+import re
 import shutil
 import tempfile
 import threading
@@ -24,33 +35,104 @@ import numpy as np
 from leafwind._io import atomic_path
 from leafwind.errors import ExportError
 
-__all__ = ["FORMATS", "QUALITY_CRF", "FrameSink", "open_sink", "output_format"]
+__all__ = ["FORMATS", "QUALITY_CRF", "FrameSink", "check_output", "check_output_file",
+           "open_sink", "output_format"]
 
 FORMATS = ("mp4", "gif", "frames")
 QUALITY_CRF = {"draft": 28, "normal": 20, "high": 16}
+_VIDEO_SUFFIXES = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mp4", ".gif": "gif"}
+#: The names leafwind writes into a frames folder; nothing else there is touched.
+_FRAME_NAME = re.compile(r"frame_(\d{5,})\.png")
+
+
+def _cannot(path: str | os.PathLike[str], reason: str) -> ExportError:
+    return ExportError(f"cannot write {os.fspath(path)!r}: {reason}")
+
+
+def _os_reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
 
 
 def output_format(path: str | os.PathLike[str]) -> str:
-    """``"mp4"``, ``"gif"`` or ``"frames"`` (a folder: no suffix, or a trailing slash)."""
+    """``"mp4"``, ``"gif"`` or ``"frames"`` for an output path (see the module docstring).
+
+    Raises :class:`~leafwind.errors.ExportError` for a video name that is an existing
+    folder, and for a name that is neither a video nor a folder (``out``, ``x.avi``).
+    """
     text = os.fspath(path)
     p = Path(text)
-    if text.endswith(("/", os.sep)) or p.is_dir() or p.suffix == "":
+    fmt = _VIDEO_SUFFIXES.get(p.suffix.lower())
+    if fmt is not None and not text.endswith(("/", os.sep)):
+        if p.is_dir():
+            raise _cannot(text, "it is a folder; a video output needs a file name")
+        return fmt
+    if text.endswith(("/", os.sep)) or p.is_dir():
         return "frames"
-    suf = p.suffix.lower()
-    if suf in (".mp4", ".m4v", ".mov"):
-        return "mp4"
-    if suf == ".gif":
-        return "gif"
-    raise ExportError(f"output must end in .mp4, .gif or be a folder for PNG frames, got {text}")
+    if p.suffix == "" and not p.exists():
+        raise ExportError(f"output {text!r} has no suffix: give a video (out.mp4, out.gif) "
+                          f"or a folder for PNG frames ending in / (frames/)")
+    raise ExportError(f"output must end in .mp4 or .gif, or be a folder for PNG frames "
+                      f"(frames/), got {text!r}")
+
+
+def _check_folder_writable(path: str | os.PathLike[str], folder: Path) -> None:
+    """``folder`` (or, if missing, its nearest existing parent) can take new files."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise _cannot(path, f"{str(probe)!r} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        reason = "Permission denied"
+        with contextlib.suppress(OSError, AttributeError):
+            if os.statvfs(probe).f_flag & os.ST_RDONLY:
+                reason = "Read-only file system"
+        raise _cannot(path, reason)
+
+
+def check_output_file(path: str | os.PathLike[str]) -> Path:
+    """Check, writing nothing, that a file can be written at ``path``; return it."""
+    p = Path(os.path.abspath(path))
+    if p.is_dir():
+        raise _cannot(path, "it is a folder; expected a file name")
+    if p.exists() and not p.is_file():
+        raise _cannot(path, "not a regular file")
+    _check_folder_writable(path, p.parent)
+    return Path(path)
+
+
+def check_output(path: str | os.PathLike[str]) -> str:
+    """Check, writing nothing, that ``path`` can take this output; return its format.
+
+    Run it before any work, so that a bad path fails at once and not after the render.
+    """
+    fmt = output_format(path)
+    if fmt != "frames":
+        check_output_file(path)
+        return fmt
+    p = Path(os.path.abspath(path))
+    if p.exists() and not p.is_dir():
+        raise _cannot(path, "it is a file; a folder for PNG frames was asked for")
+    _check_folder_writable(path, p)
+    return fmt
 
 
 class FrameSink:
-    """Receives frames; closed by :func:`open_sink`'s context manager."""
+    """Receives frames; closed by :func:`open_sink`'s context manager.
 
-    def __init__(self, write: Any, close: Any) -> None:
+    ``count`` is the number of frames received. Once the sink has closed, ``frames``,
+    ``size`` and ``fps`` describe the file as written (a GIF is scaled down and its frame
+    rate capped, so these differ from what was sent).
+    """
+
+    def __init__(self, write: Any, size: tuple[int, int], fps: float) -> None:
         self._write = write
-        self._close = close
         self.count = 0
+        self.frames = 0
+        self.size = (int(size[0]), int(size[1]))
+        self.fps = float(fps)
 
     def write(self, frame: np.ndarray) -> None:
         self._write(frame)
@@ -99,6 +181,19 @@ def _check_frame(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 @contextlib.contextmanager
+def _quiet_imageio() -> Iterator[None]:
+    """imageio-ffmpeg logs "No frames have been written" when a failed render stops it;
+    the error that stopped it is what the user should read, on one line."""
+    log = logging.getLogger("imageio_ffmpeg")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+@contextlib.contextmanager
 def _ffmpeg(tmp: Path, size: tuple[int, int], fps: float, *, codec: str,
             params: list[str], pix_fmt_out: str) -> Iterator[FrameSink]:
     import imageio_ffmpeg
@@ -111,14 +206,32 @@ def _ffmpeg(tmp: Path, size: tuple[int, int], fps: float, *, codec: str,
     worker = _Threaded(lambda f: gen.send(f))
     ok = False
     try:
-        yield FrameSink(lambda f: worker.put(_check_frame(f, size)), None)
+        yield FrameSink(lambda f: worker.put(_check_frame(f, size)), size, fps)
         worker.join()
         ok = True
     finally:
         if not ok:
             with contextlib.suppress(BaseException):
                 worker.join()
-        gen.close()  # waits for ffmpeg (or stops it) before the temp file is removed
+            with _quiet_imageio():
+                gen.close()  # stops ffmpeg before the temp file is removed
+        else:
+            gen.close()  # waits for ffmpeg to finish the file
+
+
+def _gif_facts(path: Path) -> tuple[int, tuple[int, int], float]:
+    """Frames, size and mean frame rate of the GIF ffmpeg wrote."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        n = int(getattr(im, "n_frames", 1))
+        size = (int(im.size[0]), int(im.size[1]))
+        total_ms = 0.0
+        for i in range(n):
+            im.seek(i)
+            total_ms += float(im.info.get("duration", 0) or 0)
+    fps = round(n * 1000.0 / total_ms, 2) if total_ms > 0 else 0.0
+    return n, size, fps
 
 
 @contextlib.contextmanager
@@ -130,63 +243,109 @@ def open_sink(path: str | os.PathLike[str], size: tuple[int, int], fps: float, *
     ----------
     path : path-like
         ``*.mp4`` (H.264, yuv420p, ``+faststart``), ``*.gif`` (ffmpeg palette, scaled to
-        ``gif_width``, at most 25 fps), or a folder (``frame_00000.png``, ...).
+        ``gif_width``, at most 25 fps), or a folder (see :func:`output_format`). A folder
+        receives ``frame_00000.png``, ...: those names are replaced, ``frame_*.png`` left
+        from a longer earlier render are removed (so the folder holds one sequence), and
+        nothing else in the folder is touched.
     size : (int, int)
         Width, height of the frames.
     fps : float
     quality : {"draft", "normal", "high"}
         x264 CRF 28 / 20 / 16.
+
+    Raises
+    ------
+    ExportError
+        For a bad path or format, and ``cannot write 'PATH': reason`` for a file-system
+        failure while setting up or finishing the output.
     """
-    fmt = output_format(path)
     if quality not in QUALITY_CRF:
         raise ExportError(f"quality must be one of {tuple(QUALITY_CRF)}, got {quality!r}")
+    fmt = check_output(path)
     w, h = size
     if fmt == "mp4" and (w % 2 or h % 2):
         raise ExportError(f"mp4 (yuv420p) needs an even width and height, got {w}x{h}")
-    if fmt == "frames":
-        with _atomic_folder(Path(path)) as folder:
-            def write_png(frame: np.ndarray, _n=[0]) -> None:  # noqa: B006
-                from PIL import Image
-
-                Image.fromarray(_check_frame(frame, size)).save(
-                    folder / f"frame_{_n[0]:05d}.png", compress_level=3)
-                _n[0] += 1
-
-            yield FrameSink(write_png, None)
-        return
-    with atomic_path(path) as tmp:
-        if fmt == "mp4":
-            params = ["-crf", str(QUALITY_CRF[quality]), "-preset", "medium",
-                      "-movflags", "+faststart", "-tune", "film"]
-            with _ffmpeg(tmp, size, fps, codec="libx264", params=params,
-                         pix_fmt_out="yuv420p") as sink:
+    in_body = False
+    try:
+        if fmt == "frames":
+            with _frames_folder(Path(path)) as (folder, finish):
+                sink = FrameSink(_png_writer(path, folder, size), size, fps)
+                in_body = True
                 yield sink
-        else:
-            gw = min(int(gif_width), w)
-            gfps = min(float(fps), 25.0)
-            vf = (f"fps={gfps:g},scale={gw}:-1:flags=lanczos,split[a][b];"
-                  f"[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=sierra2_4a")
-            with _ffmpeg(tmp, size, fps, codec="gif", params=["-vf", vf, "-loop", "0"],
-                         pix_fmt_out="pal8") as sink:
-                yield sink
+                in_body = False
+                finish(sink.count)
+                sink.frames = sink.count
+            return
+        with atomic_path(path) as tmp:
+            if fmt == "mp4":
+                params = ["-crf", str(QUALITY_CRF[quality]), "-preset", "medium",
+                          "-movflags", "+faststart", "-tune", "film"]
+                with _ffmpeg(tmp, size, fps, codec="libx264", params=params,
+                             pix_fmt_out="yuv420p") as sink:
+                    in_body = True
+                    yield sink
+                    in_body = False
+                sink.frames = sink.count
+            else:
+                gw = min(int(gif_width), w)
+                gfps = min(float(fps), 25.0)
+                vf = (f"fps={gfps:g},scale={gw}:-1:flags=lanczos,split[a][b];"
+                      f"[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=sierra2_4a")
+                with _ffmpeg(tmp, size, fps, codec="gif", params=["-vf", vf, "-loop", "0"],
+                             pix_fmt_out="pal8") as sink:
+                    in_body = True
+                    yield sink
+                    in_body = False
+                sink.frames, sink.size, sink.fps = _gif_facts(tmp)
+    except OSError as exc:
+        if in_body:
+            raise
+        raise _cannot(path, _os_reason(exc)) from None
+
+
+def _png_writer(path: str | os.PathLike[str], folder: Path, size: tuple[int, int]) -> Any:
+    n = [0]
+
+    def write_png(frame: np.ndarray) -> None:
+        from PIL import Image
+
+        try:
+            Image.fromarray(_check_frame(frame, size)).save(
+                folder / f"frame_{n[0]:05d}.png", compress_level=3)
+        except OSError as exc:
+            raise _cannot(path, _os_reason(exc)) from None
+        n[0] += 1
+
+    return write_png
 
 
 @contextlib.contextmanager
-def _atomic_folder(target: Path) -> Iterator[Path]:
-    """A temporary folder beside ``target``, renamed onto it on success."""
-    parent = target.parent if str(target.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
+def _frames_folder(target: Path) -> Iterator[tuple[Path, Any]]:
+    """A temporary folder for the frames, and ``finish(n)`` that moves them into ``target``.
+
+    The user's folder is never replaced or emptied: ``finish`` creates it if missing (with
+    the umask's mode), moves ``frame_00000.png`` ... in (replacing those names only) and
+    removes the ``frame_*.png`` of an earlier, longer render. The temporary folder lies
+    inside ``target`` when it exists (the only folder the render needs to write), else
+    beside it, so an interrupted render leaves no new folder; it is removed either way.
+    """
+    target = Path(os.path.abspath(target))
+    where = target if target.is_dir() else target.parent
+    where.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".leafwind-frames.", dir=where))
+
+    def finish(n: int) -> None:
+        target.mkdir(exist_ok=True)
+        for i in range(n):
+            name = f"frame_{i:05d}.png"
+            os.replace(tmp / name, target / name)
+        for old in target.iterdir():
+            m = _FRAME_NAME.fullmatch(old.name)
+            if (m and int(m.group(1)) >= n and old.name == f"frame_{int(m.group(1)):05d}.png"
+                    and not old.is_dir()):
+                old.unlink()
+
     try:
-        yield tmp
-        if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=parent))
-            old.rmdir()
-            os.replace(target, old)
-            os.replace(tmp, target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, target)
-    except BaseException:
+        yield tmp, finish
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ import numpy as np
 
 from leafwind.errors import RenderError
 
-__all__ = ["QUALITY", "RenderResult", "parse_size", "render_video"]
+__all__ = ["QUALITY", "RenderJob", "RenderResult", "parse_size", "prepare_render", "render_video"]
 
 #: quality → (MSAA samples, shadow map size, lamina detail)
 QUALITY = {"draft": (0, 1024, 3), "normal": (4, 2048, 6), "high": (8, 4096, 10)}
@@ -51,13 +52,31 @@ def render_video(scene: Any, output: str | os.PathLike[str], *, duration: float 
                  progress: Callable[[int, int], None] | None = None) -> RenderResult:
     """Render ``scene`` to ``output`` (.mp4, .gif or a folder of PNGs).
 
-    Everything is validated before the first frame; the output is written under a
-    temporary name and renamed at the end, so an error or Ctrl-C leaves no partial file.
-    ``progress(done, total)`` is called after every frame.
+    Everything is validated before the first frame (:func:`prepare_render`); the output
+    is written under a temporary name and renamed at the end, so an error or Ctrl-C
+    leaves no partial file. ``progress(done, total)`` is called after every frame.
     """
-    from leafwind.export.video import open_sink, output_format
+    with prepare_render(scene, output, duration=duration, fps=fps, size=size,
+                        quality=quality, motion=motion, poster=poster,
+                        poster_time=poster_time) as job:
+        return job.run(progress)
 
-    output_format(output)
+
+def prepare_render(scene: Any, output: str | os.PathLike[str], *,
+                   duration: float | None = None, fps: float | None = None,
+                   size: tuple[int, int] | None = None, quality: str = "normal",
+                   motion: str = "gpu", poster: str | os.PathLike[str] | None = None,
+                   poster_time: float | None = None) -> RenderJob:
+    """Validate a render and set it up, writing nothing: the :class:`RenderJob` to run.
+
+    Every argument, both output paths (video or folder, and poster), the scene's camera
+    and the OpenGL context are checked here, so the caller can show a progress bar only
+    once nothing is left to fail but the render itself. Close the job (it is a context
+    manager) to release the GL resources.
+    """
+    from leafwind.export.video import check_output, check_output_file
+
+    fmt = check_output(output)
     if quality not in QUALITY:
         raise RenderError(f"quality must be one of {tuple(QUALITY)}, got {quality!r}")
     cfg = scene.config
@@ -68,44 +87,107 @@ def render_video(scene: Any, output: str | os.PathLike[str], *, duration: float 
     if not (0 < fps <= 240):
         raise RenderError(f"fps must be in (0, 240], got {fps}")
     size = size or (int(cfg.output.width), int(cfg.output.height))
+    if fmt == "mp4" and (size[0] % 2 or size[1] % 2):
+        raise RenderError(f"mp4 (yuv420p) needs an even width and height, got "
+                          f"{size[0]}x{size[1]}")
     n = max(1, round(duration * fps))
     if poster is not None:
         from leafwind.plot import check_png_path
 
         check_png_path(poster, "--poster")
+        check_output_file(poster)
+        if Path(os.path.abspath(poster)) == Path(os.path.abspath(output)):
+            raise RenderError(f"--poster must differ from the output, got {str(poster)!r}")
     from leafwind.render.renderer import Renderer
 
     samples, shadow, detail = QUALITY[quality]
     r = Renderer(scene, size=size, samples=samples, shadow_size=shadow, detail=detail,
                  motion=motion)
-    t0 = time.perf_counter()
-    t_render = 0.0
-    keep = None
     pt = duration * 0.5 if poster_time is None else poster_time
-    poster_frame = min(n - 1, max(0, round(pt * fps)))
+    return RenderJob(r, output, n, size, fps, quality,
+                     None if poster is None else Path(poster),
+                     min(n - 1, max(0, round(pt * fps))))
+
+
+class RenderJob:
+    """A validated render (from :func:`prepare_render`): :meth:`run` it once, then close."""
+
+    def __init__(self, renderer: Any, output: str | os.PathLike[str], frames: int,
+                 size: tuple[int, int], fps: float, quality: str, poster: Path | None,
+                 poster_frame: int) -> None:
+        self.renderer = renderer
+        self.output = output
+        self.frames = frames
+        self.size = size
+        self.fps = fps
+        self.quality = quality
+        self.poster = poster
+        self.poster_frame = poster_frame
+
+    def __enter__(self) -> RenderJob:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.renderer.release()
+
+    def run(self, progress: Callable[[int, int], None] | None = None) -> RenderResult:
+        """Render every frame to the output (and the poster); both appear whole, or, on
+        any error or Ctrl-C, neither does and the previous files stay as they were."""
+        from leafwind.export.video import open_sink
+
+        r, n, fps = self.renderer, self.frames, self.fps
+        t0 = time.perf_counter()
+        t_render = 0.0
+        with contextlib.ExitStack() as stack:
+            poster_tmp = None
+            if self.poster is not None:
+                # Entered first, so it is renamed last: the poster appears only once the
+                # video has, and any failure before that removes its temporary file.
+                from leafwind._io import atomic_path
+
+                poster_tmp = stack.enter_context(_cannot_write(self.poster,
+                                                               atomic_path(self.poster)))
+            with open_sink(self.output, self.size, fps, quality=self.quality) as sink:
+                for i in range(n):
+                    a = time.perf_counter()
+                    frame = r.render(i / fps)
+                    t_render += time.perf_counter() - a
+                    if i == self.poster_frame and poster_tmp is not None:
+                        _write_png(self.poster, poster_tmp, frame)
+                    sink.write(frame)
+                    if progress is not None:
+                        progress(i + 1, n)
+        return RenderResult(Path(self.output), sink.frames, sink.size, sink.fps,
+                            time.perf_counter() - t0, t_render, self.poster, r.motion_used,
+                            r.motion_fallback)
+
+
+@contextlib.contextmanager
+def _cannot_write(path: Path, cm: Any) -> Iterator[Any]:
+    """``cm``, with an OSError from setting it up or finishing it as an ExportError."""
+    from leafwind.errors import ExportError
+
+    inside = False
     try:
-        with open_sink(output, size, fps, quality=quality) as sink:
-            for i in range(n):
-                a = time.perf_counter()
-                frame = r.render(i / fps)
-                t_render += time.perf_counter() - a
-                if i == poster_frame and poster is not None:
-                    keep = frame.copy()
-                sink.write(frame)
-                if progress is not None:
-                    progress(i + 1, n)
-    finally:
-        r.release()
-    poster_path = None
-    if poster is not None and keep is not None:
-        import io
+        with cm as value:
+            inside = True
+            yield value
+            inside = False
+    except OSError as exc:
+        if inside:
+            raise
+        raise ExportError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
 
-        from PIL import Image
 
-        from leafwind._io import write_bytes_atomic
+def _write_png(path: Path, tmp: Path, frame: np.ndarray) -> None:
+    from PIL import Image
 
-        buf = io.BytesIO()
-        Image.fromarray(np.ascontiguousarray(keep)).save(buf, format="PNG", optimize=True)
-        poster_path = write_bytes_atomic(poster, buf.getvalue())
-    return RenderResult(Path(output), n, size, fps, time.perf_counter() - t0, t_render,
-                        poster_path, r.motion_used, r.motion_fallback)
+    from leafwind.errors import ExportError
+
+    try:
+        Image.fromarray(np.ascontiguousarray(frame)).save(tmp, format="PNG", optimize=True)
+    except OSError as exc:
+        raise ExportError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None

@@ -207,6 +207,7 @@ class Renderer:
         self.n_leaves = len(self.rig.leaves)
         self.bounds = scene_bounds(scene)
         self.camera = camera or self._scene_camera(scene)
+        self.camera.view()  # a degenerate camera fails here, before any output opens
         self._own_ctx = ctx is None
         self.ctx = create_context() if ctx is None else ctx
         ctx = self.ctx

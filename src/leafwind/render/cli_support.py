@@ -1,0 +1,93 @@
+"""What ``leafwind render`` does, as a function the CLI calls (and tests can call).
+
+Everything that can fail on the user's input fails in :func:`run_render` before the
+progress bar starts, so an error is one line on stderr and nothing else.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from leafwind.render.job import RenderJob, RenderResult
+
+__all__ = ["run_render", "scene_output"]
+
+
+def scene_output(scene: object, scene_file: Path | None) -> Path:
+    """The scene's ``[output] path``, relative to the scene file's folder (like its other
+    file names); the embedded default scene's is relative to the current folder."""
+    text = str(scene.config.output.path)  # type: ignore[attr-defined]
+    p = Path(text)
+    if scene_file is None or p.is_absolute():
+        out = p
+    else:
+        out = Path(scene_file).parent / p
+    # Path() drops a trailing slash, which is what says "a folder of frames".
+    return Path(str(out) + "/") if text.endswith(("/", os.sep)) else out
+
+
+def run_render(*, scene: Path | None, output: Path | str | None, duration: float | None,
+               fps: float | None, size: str | None, seed: int | None, quality: str,
+               motion: str, poster: Path | None) -> list[str]:
+    """Render and return the lines to print; raises LeafwindError on bad input."""
+    from leafwind.export.video import check_output
+    from leafwind.render.job import parse_size, prepare_render
+    from leafwind.scene import load_scene
+
+    if output is not None:
+        check_output(output)
+    dims = parse_size(size) if size is not None else None
+    sc = load_scene(scene)
+    if seed is not None:
+        sc = sc.with_(seed=seed)
+    out = output if output is not None else scene_output(sc, scene)
+    with prepare_render(sc, out, duration=duration, fps=fps, size=dims, quality=quality,
+                        motion=motion, poster=poster) as job:
+        res = _run_with_progress(job)
+    lines = []
+    if res.motion_fallback is not None:
+        lines.append(f"note: GPU motion cannot pose this rig ({res.motion_fallback}); "
+                     f"used CPU motion")
+    n = res.frames
+    lines.append(f"wrote {out} ({n} frame{'' if n == 1 else 's'}, "
+                 f"{res.size[0]}x{res.size[1]}, {res.fps:g} fps) in {res.seconds:.1f} s "
+                 f"({job.frames / res.seconds:.1f} fps)")
+    if res.poster is not None:
+        lines.append(f"wrote {res.poster}")
+    return lines
+
+
+def _run_with_progress(job: RenderJob) -> RenderResult:
+    """A progress bar on stderr while the job runs, only where stderr is a terminal (a
+    log or a pipe gets no bar and no stray blank line)."""
+    from rich.console import Console
+
+    console = Console(stderr=True, highlight=False)
+    if not console.is_terminal or not sys.stderr.isatty():
+        return job.run()
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (TextColumn("rendering"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[fps]} fps"), TimeElapsedColumn(), TextColumn("ETA"),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        task = bar.add_task("render", total=job.frames, fps="-")
+        start = time.perf_counter()
+
+        def progress(done: int, total: int) -> None:
+            rate = done / max(time.perf_counter() - start, 1e-9)
+            bar.update(task, completed=done, total=total, fps=f"{rate:.1f}")
+
+        return job.run(progress)
