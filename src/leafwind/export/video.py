@@ -94,7 +94,7 @@ def _check_folder_writable(path: str | os.PathLike[str], folder: Path) -> None:
 
 def check_output_file(path: str | os.PathLike[str]) -> Path:
     """Check, writing nothing, that a file can be written at ``path``; return it."""
-    p = Path(os.path.abspath(path))
+    p = Path(path)
     if p.is_dir():
         raise _cannot(path, "it is a folder; expected a file name")
     if p.exists() and not p.is_file():
@@ -112,7 +112,7 @@ def check_output(path: str | os.PathLike[str]) -> str:
     if fmt != "frames":
         check_output_file(path)
         return fmt
-    p = Path(os.path.abspath(path))
+    p = Path(path)
     if p.exists() and not p.is_dir():
         raise _cannot(path, "it is a file; a folder for PNG frames was asked for")
     _check_folder_writable(path, p)

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 __all__ = ["run_render", "scene_output"]
 
 
-def scene_output(scene: object, scene_file: Path | None) -> Path:
+def scene_output(scene: object, scene_file: Path | None) -> str:
     """The scene's ``[output] path``, relative to the scene file's folder (like its other
     file names); the embedded default scene's is relative to the current folder."""
     text = str(scene.config.output.path)  # type: ignore[attr-defined]
@@ -27,8 +27,8 @@ def scene_output(scene: object, scene_file: Path | None) -> Path:
         out = p
     else:
         out = Path(scene_file).parent / p
-    # Path() drops a trailing slash, which is what says "a folder of frames".
-    return Path(str(out) + "/") if text.endswith(("/", os.sep)) else out
+    # A str, as Path() would drop the trailing slash that says "a folder of frames".
+    return str(out) + "/" if text.endswith(("/", os.sep)) else str(out)
 
 
 def run_render(*, scene: Path | None, output: Path | str | None, duration: float | None,
