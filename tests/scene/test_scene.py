@@ -22,8 +22,10 @@ from leafwind.scene import (
 def test_default_text_is_the_model_defaults():
     data = tomllib.loads(default_scene_text())
     assert load_scene_config() == SceneConfig()
-    # Every section of the model appears in the commented file.
-    assert set(SceneConfig.model_fields) <= set(data)
+    # Every section of the model appears in the file; [camera] commented out, because its
+    # default depends on the layout.
+    assert set(SceneConfig.model_fields) - {"camera"} <= set(data)
+    assert "camera" not in data and "# [camera]" in default_scene_text()
 
 
 def test_default_scene_is_one_leaf_on_a_twig_with_the_species_motion():

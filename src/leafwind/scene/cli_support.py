@@ -9,16 +9,29 @@ import numpy as np
 
 from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays, write_poses
 
-__all__ = ["run_poses"]
+__all__ = ["check_time_options", "run_poses"]
 
 _PROGRESS_WORK = 2_000_000  # leaf-frames above which a progress bar is shown
+
+
+def check_time_options(duration: float | None, fps: float | None) -> None:
+    """Check ``--duration`` / ``--fps`` against the limits every command shares
+    (:mod:`leafwind.scene.limits`); None: the scene's (already checked)."""
+    from leafwind.scene.limits import check_duration, check_fps
+
+    if duration is not None:
+        check_duration(duration, "--duration")
+    if fps is not None:
+        check_fps(fps, "--fps")
 
 
 def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
               compare_helix: bool = False) -> dict[str, np.ndarray]:
     """Compute the scene's poses, write ``output`` (and ``plot``), return the arrays.
 
-    Every input is checked before anything is written; both files are written atomically.
+    Every input is checked before anything is written, the scene as ``render`` checks it
+    (:meth:`Scene.check`: a broken outline fails here too); both files are written
+    atomically.
     """
     from rich.console import Console
 
@@ -30,6 +43,7 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
         from leafwind.plot import check_png_path
 
         check_png_path(plot, "--plot")
+    scene.check()
     times = scene.times()
     console = Console(stderr=True, highlight=False)
     if scene.n_leaves * times.size > _PROGRESS_WORK:

@@ -9,6 +9,8 @@ their twig with the attachment as rest transform.
 
 from __future__ import annotations
 
+import os
+import re
 from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
@@ -31,7 +33,7 @@ from leafwind.motion import (
     single_leaf,
     twig,
 )
-from leafwind.scene.config import SceneConfig, config_error, load_scene_config
+from leafwind.scene.config import SceneConfig, config_error, load_scene_config, scene_error
 
 __all__ = ["Scene", "load_scene"]
 
@@ -44,11 +46,16 @@ class Scene:
     config : SceneConfig
     base_dir : Path, optional
         Folder that relative file names (outline, texture) are read from.
+    source : str or PathLike, optional
+        The scene file, named at the start of every error found later (an outline file
+        that cannot be read: ``scene.toml: leaf.outline: cannot read ...``).
     """
 
-    def __init__(self, config: SceneConfig | None = None, *, base_dir: Path | None = None):
+    def __init__(self, config: SceneConfig | None = None, *, base_dir: Path | None = None,
+                 source: str | os.PathLike[str] | None = None):
         self.config = SceneConfig() if config is None else config
         self.base_dir = Path(".") if base_dir is None else Path(base_dir)
+        self.source = None if source is None else os.fspath(source)
 
     @classmethod
     def default(cls) -> Scene:
@@ -56,12 +63,49 @@ class Scene:
         return cls(load_scene_config())
 
     def with_(self, **changes: Any) -> Scene:
-        """A copy with top-level keys changed (e.g. ``seed``, ``duration``, ``fps``)."""
+        """A copy with top-level keys changed (e.g. ``seed``, ``duration``, ``fps``).
+
+        Keys the file left unset stay unset: a canopy without a ``[camera]`` is still
+        framed automatically. Changing ``layout`` drops the single leaf's default camera
+        (``changes`` may set one).
+        """
+        from leafwind.scene.config import SINGLE_LEAF_CAMERA
+
+        data = self.config.model_dump(exclude_unset=True)
+        if "layout" in changes and self.config.camera == SINGLE_LEAF_CAMERA:
+            data.pop("camera", None)
         try:
-            cfg = SceneConfig.model_validate({**self.config.model_dump(), **changes})
+            cfg = SceneConfig.model_validate({**data, **changes})
         except ValidationError as exc:
             raise config_error(exc) from None
-        return Scene(cfg, base_dir=self.base_dir)
+        return Scene(cfg, base_dir=self.base_dir, source=self.source)
+
+    def error(self, key: str, message: str) -> ConfigError:
+        """A :class:`ConfigError` about ``key``, in the one form of scene errors
+        (``FILE: key.path: message``, :func:`leafwind.scene.config.scene_error`)."""
+        return scene_error(key, message, self.source)
+
+    def check(self) -> None:
+        """Build what ``render`` and ``export`` build from the file, so that every error
+        they would raise is raised now: the rig (layout, wind, motion), the leaf's shape
+        (``leaf.outline`` / ``leaf.photo``, read and triangulated) and a given texture file.
+        The camera and every value were checked when the file was read.
+
+        ``leafwind scene check`` and ``leafwind poses`` call it.
+        """
+        from leafwind.geometry import lamina_mesh
+
+        _ = self.rig
+        spec = self.leaf_spec
+        if self.config.leaf.outline or self.config.leaf.photo:
+            try:  # the renderer's two meshes: full detail and the 4-triangle card
+                lamina_mesh(spec.outline, petiole_length=spec.petiole_length)
+                lamina_mesh(spec.outline, petiole_length=spec.petiole_length, max_triangles=4)
+            except LeafwindError as exc:
+                key = "leaf.outline" if self.config.leaf.outline else "leaf.photo"
+                raise self.error(key, f"cannot build the lamina: {exc}") from None
+        if self.config.leaf.texture:
+            self._texture_file()
 
     # ------------------------------------------------------------------ parts
     @cached_property
@@ -119,11 +163,11 @@ class Scene:
 
         path = self.base_dir / c.photo
         if not path.is_file():
-            raise ConfigError(f"leaf.photo: cannot read {str(path)!r}: no such file")
+            raise self.error("leaf.photo", f"cannot read {str(path)!r}: no such file")
         try:
             return outline_from_image(path)
         except LeafwindError as exc:
-            raise ConfigError(f"leaf.photo: cannot read {str(path)!r}: {exc}") from None
+            raise self.error("leaf.photo", f"cannot read {str(path)!r}: {exc}") from None
 
     @cached_property
     def leaf_spec(self) -> Any:
@@ -137,8 +181,8 @@ class Scene:
 
         c = self.config.leaf
         if c.outline and c.photo:
-            raise ConfigError("leaf.photo: give leaf.outline or leaf.photo, not both "
-                              f"(got {c.outline!r} and {c.photo!r})")
+            raise self.error("leaf.photo", "give leaf.outline or leaf.photo, not both "
+                             f"(got {c.outline!r} and {c.photo!r})")
         spec = default_leaf()
         dims = {k: getattr(c, k) for k in ("petiole_length", "petiole_base_radius",
                                            "petiole_top_radius") if getattr(c, k) is not None}
@@ -147,7 +191,7 @@ class Scene:
             try:
                 spec = spec.with_outline(load_outline(path))
             except LeafwindError as exc:
-                raise ConfigError(f"leaf.outline: cannot read {str(path)!r}: {exc}") from None
+                raise self.error("leaf.outline", f"cannot read {str(path)!r}: {exc}") from None
         elif c.photo:
             photo = self.leaf_photo
             spec = spec.with_outline(photo.outline)
@@ -199,12 +243,12 @@ class Scene:
             with Image.open(path) as im:
                 img = np.asarray(im.convert("RGBA"))
         except FileNotFoundError:
-            raise ConfigError(f"leaf.texture: cannot read {str(path)!r}: no such file") from None
+            raise self.error("leaf.texture", f"cannot read {str(path)!r}: no such file") from None
         except (UnidentifiedImageError, OSError) as exc:
-            raise ConfigError(f"leaf.texture: cannot read {str(path)!r}: {exc}") from None
+            raise self.error("leaf.texture", f"cannot read {str(path)!r}: {exc}") from None
         if min(img.shape[:2]) < 2:
-            raise ConfigError(f"leaf.texture: {str(path)!r} must be at least 2×2 pixels, "
-                              f"got {img.shape[1]}×{img.shape[0]}")
+            raise self.error("leaf.texture", f"{str(path)!r} must be at least 2×2 pixels, "
+                             f"got {img.shape[1]}×{img.shape[0]}")
         return np.ascontiguousarray(img, dtype=np.uint8)
 
     def _photo_texture(self, resolution: int) -> NDArray[np.uint8]:
@@ -285,17 +329,21 @@ class Scene:
         out["bank_offset"] = np.stack([d.offset for d in drives], -1)
         return out
 
-    @staticmethod
-    def _located(section: str, fn: Any) -> Any:
+    def _located(self, section: str, fn: Any) -> Any:
+        # The motion layer says "speed must be in [0, 100], got 120"; as a scene error that
+        # is "FILE: wind.speed: must be in [0, 100], got 120".
         try:
             return fn()
         except ConfigError:
             raise
         except LeafwindError as exc:
-            raise ConfigError(f"{section}.{exc}") from None
+            m = re.match(r"([A-Za-z_][\w.]*) (must .*)", str(exc), re.S)
+            if m:
+                raise self.error(f"{section}.{m[1]}", m[2]) from None
+            raise self.error(section, str(exc)) from None
 
 
 def load_scene(path: str | Path | None = None) -> Scene:
     """Read, validate and build a scene file; None: the embedded default."""
     cfg = load_scene_config(path)
-    return Scene(cfg, base_dir=Path(path).parent if path is not None else None)
+    return Scene(cfg, base_dir=Path(path).parent if path is not None else None, source=path)
