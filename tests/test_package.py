@@ -69,7 +69,7 @@ def test_writer_errors_are_one_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ExportError, match=r"cannot write .*is not a folder|cannot create folder"):
         write_bytes_atomic(blocker / "x.bin", b"1")
     (tmp_path / "d.bin").mkdir()
-    with pytest.raises(ExportError, match="it is a folder"):
+    with pytest.raises(ExportError, match="Is a directory"):
         write_bytes_atomic(tmp_path / "d.bin", b"1")
     write_bytes_atomic(tmp_path / "new" / "deeper" / "x.bin", b"1")  # parents are created
     assert (tmp_path / "new" / "deeper" / "x.bin").read_bytes() == b"1"

@@ -8,14 +8,15 @@ interrupted or failed write never leaves a half file where a good one stood.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from leafwind.errors import ExportError
+from leafwind.errors import ExportError, LeafwindError
 
-__all__ = ["atomic_path", "check_writable", "write_bytes_atomic"]
+__all__ = ["atomic_path", "check_writable", "write_bytes_atomic", "write_files_atomic"]
 
 
 @contextlib.contextmanager
@@ -28,6 +29,7 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str | None = None) -> I
     """
     target = check_writable(path)
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(
             prefix=f".{target.name}.", suffix=target.suffix if suffix is None else suffix,
             dir=target.parent,
@@ -50,27 +52,82 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str | None = None) -> I
         raise
 
 
-def check_writable(path: str | os.PathLike[str]) -> Path:
-    """``path`` as a Path if a file can be written there, else an ExportError saying why.
+def check_writable(
+    path: str | os.PathLike[str], *, error: type[LeafwindError] = ExportError
+) -> Path:
+    """Check, before any work, that a file can be written at ``path``; return it.
 
-    Missing parent folders are created (as ``mkdir -p`` would, and as the README says);
-    the folder must be writable and the path must not be an existing folder.
+    The path must not be a folder, and its nearest existing folder must take a new file
+    (probed with a temporary file that is removed at once, so a read-only mount, a parent
+    that is a file or ``/proc`` all fail here with the OS's words). Creates nothing:
+    missing folders are made only when the file is written. Raises ``error`` as
+    ``cannot write 'PATH': REASON``.
     """
     target = Path(path)
-    folder = target.parent
+
+    def fail(reason: str) -> None:
+        raise error(f"cannot write {str(target)!r}: {reason}")
+
     if target.is_dir():
-        raise ExportError(f"cannot write {str(path)!r}: it is a folder, expected a file path")
-    if not folder.exists():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ExportError(f"cannot write {str(path)!r}: cannot create folder "
-                              f"{str(folder)!r}: {exc.strerror or exc}") from None
+        fail(os.strerror(errno.EISDIR))
+    folder = target.parent if str(target.parent) else Path(".")
+    while not folder.exists():
+        if folder == folder.parent:
+            break
+        folder = folder.parent
     if not folder.is_dir():
-        raise ExportError(f"cannot write {str(path)!r}: {str(folder)!r} is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ExportError(f"cannot write {str(path)!r}: folder {str(folder)!r} is not writable")
+        fail(f"{str(folder)!r} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".leafwind-probe-", dir=folder)
+    except OSError as exc:
+        fail(exc.strerror or type(exc).__name__)
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
     return target
+
+
+def write_files_atomic(
+    files: dict[Path, bytes], *, error: type[LeafwindError] = ExportError
+) -> list[Path]:
+    """Write several files as one set: all of them, or none.
+
+    Each file goes to a temporary file beside it; only when every one is written are they
+    renamed into place, the first key last (the main file: its presence means the set is
+    complete). If anything fails, the temporary files are removed and so are the files
+    this call had already put in place that did not exist before; files that were there
+    before are never removed. An ``OSError`` becomes ``error`` as
+    ``cannot write 'PATH': REASON``.
+    """
+    order = list(files)
+    existed = {p: os.path.lexists(p) for p in order}
+    current = order[0]
+    try:
+        with contextlib.ExitStack() as stack:
+            # Entered first, renamed last (ExitStack unwinds in reverse).
+            tmps = []
+            for p in order:
+                current = p
+                tmps.append(stack.enter_context(atomic_path(p)))
+            for p, tmp in zip(order, tmps, strict=True):
+                current = p
+                with open(tmp, "wb") as fh:
+                    fh.write(files[p])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            current = order[-1]
+    except BaseException as exc:
+        for p in order:
+            if not existed[p] and os.path.isfile(p):
+                with contextlib.suppress(OSError):
+                    os.unlink(p)
+        if isinstance(exc, OSError):
+            raise error(f"cannot write {str(current)!r}: "
+                        f"{exc.strerror or type(exc).__name__}") from None
+        if isinstance(exc, ExportError) and error is not ExportError:
+            raise error(str(exc)) from None
+        raise
+    return order
 
 
 def _umask() -> int:

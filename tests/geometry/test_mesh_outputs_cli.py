@@ -57,16 +57,24 @@ def test_parent_that_is_a_file(tmp_path, capsys):
     assert _listing(tmp_path) == ["f"]
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_unwritable_folder(tmp_path, capsys):
+def test_unwritable_folder(tmp_path, capsys, monkeypatch):
+    # Root writes into 0500 folders, so simulate what a read-only folder does to a new
+    # file: the OS refuses to create it.
+    import tempfile
+
     ro = tmp_path / "ro"
     ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        rc, _, err = _run(capsys, "-o", str(ro / "leaf.glb"))
-    finally:
-        ro.chmod(0o700)
+    real = tempfile.mkstemp
+
+    def refuse(*args, **kwargs):
+        if str(kwargs.get("dir", "")) == str(ro):
+            raise PermissionError(13, "Permission denied")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    rc, _, err = _run(capsys, "-o", str(ro / "leaf.glb"))
     _one_error(rc, err)
+    assert "Permission denied" in err
     assert not any(ro.iterdir())
 
 

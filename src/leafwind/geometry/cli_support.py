@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from leafwind._io import atomic_path
+from leafwind._io import check_writable, write_files_atomic
 from leafwind._validate import check_choice, check_int, check_real
-from leafwind.errors import GeometryError
+from leafwind.errors import GeometryError, LeafwindError
 from leafwind.geometry.export import glb_bytes, leaf_parts, obj_files
 from leafwind.geometry.image import _ENDS
 from leafwind.geometry.leaf import LeafSpec, default_leaf
@@ -31,77 +28,10 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
-def check_output_path(path: str | os.PathLike[str], *, error: type[Exception] = GeometryError
-                      ) -> Path:
-    """Check, before any work, that a file can be written at ``path``; return it.
-
-    The path must not be a folder, and its nearest existing folder must take a new file
-    (probed with a temporary file that is removed at once, so a read-only mount, a parent
-    that is a file or ``/proc`` all fail here with the OS's words). Raises ``error`` as
-    ``cannot write 'PATH': REASON``.
-    """
-    target = Path(path)
-
-    def fail(reason: str) -> None:
-        raise error(f"cannot write {str(target)!r}: {reason}")
-
-    if target.is_dir():
-        fail(os.strerror(errno.EISDIR))
-    folder = target.parent if str(target.parent) else Path(".")
-    while not folder.exists():
-        if folder == folder.parent:
-            break
-        folder = folder.parent
-    if not folder.is_dir():
-        fail(f"{str(folder)!r} is not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".leafwind-probe-", dir=folder)
-    except OSError as exc:
-        fail(exc.strerror or type(exc).__name__)
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(probe)
-    return target
-
-
-def write_files_atomic(files: dict[Path, bytes], *, error: type[Exception] = GeometryError
-                       ) -> list[Path]:
-    """Write several files as one set: all of them, or none.
-
-    Each file goes to a temporary file beside it; only when every one is written are they
-    renamed into place, the first key last (the main file: its presence means the set is
-    complete). If anything fails, the temporary files are removed and so are the files
-    this call had already put in place that did not exist before; files that were there
-    before are never removed. An ``OSError`` becomes ``error`` as
-    ``cannot write 'PATH': REASON``.
-    """
-    order = list(files)
-    existed = {p: os.path.lexists(p) for p in order}
-    current = order[0]
-    try:
-        with contextlib.ExitStack() as stack:
-            # Entered first, renamed last (ExitStack unwinds in reverse).
-            tmps = []
-            for p in order:
-                current = p
-                tmps.append(stack.enter_context(atomic_path(p)))
-            for p, tmp in zip(order, tmps, strict=True):
-                current = p
-                with open(tmp, "wb") as fh:
-                    fh.write(files[p])
-                    fh.flush()
-                    os.fsync(fh.fileno())
-            current = order[-1]
-    except BaseException as exc:
-        for p in order:
-            if not existed[p] and os.path.isfile(p):
-                with contextlib.suppress(OSError):
-                    os.unlink(p)
-        if isinstance(exc, OSError):
-            raise error(f"cannot write {str(current)!r}: "
-                        f"{exc.strerror or type(exc).__name__}") from None
-        raise
-    return order
+def check_output_path(path: str | os.PathLike[str], *,
+                      error: type[LeafwindError] = GeometryError) -> Path:
+    """:func:`leafwind._io.check_writable` raising ``error`` (GeometryError for mesh)."""
+    return check_writable(path, error=error)
 
 
 def _read_texture(path: Path) -> np.ndarray:
@@ -200,7 +130,7 @@ def run_mesh(
             raise GeometryError(f"two outputs would be the same file: {str(p)!r}")
         seen.add(key)
         check_output_path(p)
-    written = write_files_atomic(out)
+    written = write_files_atomic(out, error=GeometryError)
     written = written[1:] + written[:1]  # report the main file last, as it was put in place
     lam = parts[0].mesh
     return [

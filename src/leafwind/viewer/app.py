@@ -86,8 +86,8 @@ def _text(a: Action) -> str:
 
 def check_video_path(path: str | os.PathLike[str]) -> None:
     """Raise :class:`LeafwindError` unless ``leafwind render`` could write ``path``."""
+    from leafwind._io import check_writable as check_output_path
     from leafwind.export.video import output_format
-    from leafwind.geometry.cli_support import check_output_path
 
     if output_format(path) != "frames":
         check_output_path(path, error=LeafwindError)
@@ -99,7 +99,7 @@ def check_actions(actions: list[Action] | tuple[Action, ...], *,
     action: ``save_to`` (and so the screenshots beside it), each action's file, and each
     ``set=key.path=value`` against ``config`` (applied in order, as the script will), with
     the scene files' key-path messages. Raises :class:`LeafwindError`, one line."""
-    from leafwind.geometry.cli_support import check_output_path
+    from leafwind._io import check_writable as check_output_path
 
     check_output_path(save_to, error=LeafwindError)
     cfg = config
