@@ -248,8 +248,12 @@ def test_broken_file_is_reported(tmp_path, exported, validate):
 def test_key_times_are_float32_safe():
     t, t32 = key_times(10.0, 30.0)
     assert t.size == 301 and t32[0] == 0 and np.all(np.diff(t32) > 0)
-    with pytest.raises(ExportError, match="float32"):
-        key_times(20000.0, 1000.0)   # float32 steps are 1/512 s there
+    # At the longest duration and highest rate the scene limits allow, float32 times stay
+    # strictly increasing (float32 steps are 1/4096 s at 3600 s, keys 1/240 s apart).
+    t, t32 = key_times(3600.0, 240.0)
+    assert np.all(np.diff(t32) > 0) and t32[-1] == np.float32(3600.0)
+    with pytest.raises(ExportError, match="duration"):
+        key_times(20000.0, 30.0)   # past the one limit every command shares
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -64,6 +64,7 @@ from leafwind._io import write_bytes_atomic
 from leafwind._validate import check_int, check_real
 from leafwind.errors import ExportError
 from leafwind.export.keyframes import quat_continuous, reduce_keys
+from leafwind.scene.limits import check_duration, check_fps
 
 __all__ = ["GLTF_SUFFIXES", "BakedClip", "bake", "check_gltf_path", "gltf_bytes", "key_times",
            "loop_periods", "save_gltf", "scene_packer"]
@@ -84,8 +85,8 @@ def key_times(duration: float, fps: float) -> tuple[NDArray[np.float64], NDArray
     stored : ndarray of shape (N + 1,), float32
         The same, as stored in the file: starts at 0, strictly increasing.
     """
-    d = check_real("duration", duration, lo=0.0, hi=86400.0, lo_open=True, error=ExportError)
-    f = check_real("fps", fps, lo=0.0, hi=1000.0, lo_open=True, error=ExportError)
+    d = check_duration(duration, "duration", error=ExportError)
+    f = check_fps(fps, "fps", error=ExportError)
     n = max(1, round(d * f))
     # Rounding moves each time by at most half the float32 spacing, so keys 1 / fps apart
     # stay strictly increasing wherever the spacing is below 1 / fps (largest at the end).

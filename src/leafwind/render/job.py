@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from leafwind.errors import RenderError
+from leafwind.scene.limits import check_duration, check_fps
 
 __all__ = ["QUALITY", "RenderJob", "RenderResult", "parse_size", "prepare_render", "render_video"]
 
@@ -82,10 +83,8 @@ def prepare_render(scene: Any, output: str | os.PathLike[str], *,
     cfg = scene.config
     duration = float(cfg.duration if duration is None else duration)
     fps = float(cfg.fps if fps is None else fps)
-    if not (0 < duration <= 3600):
-        raise RenderError(f"duration must be in (0, 3600] s, got {duration}")
-    if not (0 < fps <= 240):
-        raise RenderError(f"fps must be in (0, 240], got {fps}")
+    duration = check_duration(duration, "duration", error=RenderError)
+    fps = check_fps(fps, "fps", error=RenderError)
     size = size or (int(cfg.output.width), int(cfg.output.height))
     if fmt == "mp4" and (size[0] % 2 or size[1] % 2):
         raise RenderError(f"mp4 (yuv420p) needs an even width and height, got "
