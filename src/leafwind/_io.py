@@ -53,7 +53,8 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str | None = None) -> I
 
 
 def check_writable(
-    path: str | os.PathLike[str], *, error: type[LeafwindError] = ExportError
+    path: str | os.PathLike[str], *, error: type[LeafwindError] = ExportError,
+    shown: str | os.PathLike[str] | None = None,
 ) -> Path:
     """Check, before any work, that a file can be written at ``path``; return it.
 
@@ -61,12 +62,14 @@ def check_writable(
     (probed with a temporary file that is removed at once, so a read-only mount, a parent
     that is a file or ``/proc`` all fail here with the OS's words). Creates nothing:
     missing folders are made only when the file is written. Raises ``error`` as
-    ``cannot write 'PATH': REASON``.
+    ``cannot write 'PATH': REASON`` (``shown`` replaces PATH, e.g. with the folder a
+    user named when the file is one inside it).
     """
     target = Path(path)
 
     def fail(reason: str) -> None:
-        raise error(f"cannot write {str(target)!r}: {reason}")
+        raise error(f"cannot write {os.fspath(shown if shown is not None else target)!r}: "
+                    f"{reason}")
 
     if target.is_dir():
         fail(os.strerror(errno.EISDIR))

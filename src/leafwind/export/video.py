@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from leafwind._io import atomic_path
+from leafwind._io import atomic_path, check_writable
 from leafwind.errors import ExportError
 
 __all__ = ["FORMATS", "QUALITY_CRF", "FrameSink", "check_output", "check_output_file",
@@ -75,32 +75,12 @@ def output_format(path: str | os.PathLike[str]) -> str:
                       f"(frames/), got {text!r}")
 
 
-def _check_folder_writable(path: str | os.PathLike[str], folder: Path) -> None:
-    """``folder`` (or, if missing, its nearest existing parent) can take new files."""
-    probe = folder
-    while not probe.exists():
-        if probe.parent == probe:
-            break
-        probe = probe.parent
-    if not probe.is_dir():
-        raise _cannot(path, f"{str(probe)!r} is not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        reason = "Permission denied"
-        with contextlib.suppress(OSError, AttributeError):
-            if os.statvfs(probe).f_flag & os.ST_RDONLY:
-                reason = "Read-only file system"
-        raise _cannot(path, reason)
-
-
 def check_output_file(path: str | os.PathLike[str]) -> Path:
     """Check, writing nothing, that a file can be written at ``path``; return it."""
     p = Path(path)
-    if p.is_dir():
-        raise _cannot(path, "it is a folder; expected a file name")
-    if p.exists() and not p.is_file():
+    if p.exists() and not p.is_dir() and not p.is_file():
         raise _cannot(path, "not a regular file")
-    _check_folder_writable(path, p.parent)
-    return Path(path)
+    return check_writable(path)
 
 
 def check_output(path: str | os.PathLike[str]) -> str:
@@ -115,7 +95,8 @@ def check_output(path: str | os.PathLike[str]) -> str:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise _cannot(path, "it is a file; a folder for PNG frames was asked for")
-    _check_folder_writable(path, p)
+    # The folder (or its nearest existing parent) must take new files.
+    check_writable(p / "frame_00000.png", shown=path)
     return fmt
 
 
