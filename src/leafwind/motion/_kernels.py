@@ -20,9 +20,10 @@ a test checks both against :meth:`leafwind.motion.Rig.poses`.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
+
+from leafwind._jit import JIT_OPTIONS, numba_or_none
 
 __all__ = ["get_kernels"]
 
@@ -289,13 +290,10 @@ _compiled: object = _UNSET
 
 
 def _compile():
-    if os.environ.get("LEAFWIND_NO_JIT", "") not in ("", "0"):
+    numba = numba_or_none()
+    if numba is None:
         return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    opts = {"cache": True, "nogil": True, "error_model": "numpy"}
+    opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the
     # kernels (typed lazily, on their first call) see the compiled versions.
     glb = globals()

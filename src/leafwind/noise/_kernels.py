@@ -8,9 +8,9 @@ multiply-add), so a seed gives the same bytes on either path; a test checks that
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
+
+from leafwind._jit import JIT_OPTIONS, numba_or_none
 
 __all__ = ["have_jit", "mpd_refine", "mpd_refine_numpy"]
 
@@ -130,13 +130,8 @@ def _mpd_refine_jit(x, twice_std, block):  # pragma: no cover - compiled by numb
 
 
 def _compile():
-    if os.environ.get("LEAFWIND_NO_JIT", "") not in ("", "0"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(_mpd_refine_jit)
+    numba = numba_or_none()
+    return None if numba is None else numba.njit(**JIT_OPTIONS)(_mpd_refine_jit)
 
 
 _UNSET = object()

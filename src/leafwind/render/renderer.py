@@ -220,14 +220,7 @@ class Renderer:
         self._choose_motion()
         self._lod_pixels = float(lod_pixels)
         # --- targets
-        self._color_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
-        self._depth_rb = ctx.depth_renderbuffer((w, h), samples=self.samples)
-        self._fbo = ctx.framebuffer([self._color_rb], self._depth_rb)
-        if self.samples:
-            self._resolve_rb = ctx.renderbuffer((w, h), 4)
-            self._resolve = ctx.framebuffer([self._resolve_rb])
-        else:
-            self._resolve = self._fbo
+        self._make_targets(w, h)
         self._shadow_tex = ctx.depth_texture((shadow_size, shadow_size))
         self._shadow_tex.compare_func = "<="
         self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
@@ -796,8 +789,12 @@ class Renderer:
         if self.samples:
             self._resolve.release()
             self._resolve_rb.release()
-        ctx = self.ctx
         self.size = (w, h)
+        self._make_targets(w, h)
+
+    def _make_targets(self, w: int, h: int) -> None:
+        """The multisampled colour/depth target and, with MSAA, its resolve target."""
+        ctx = self.ctx
         self._color_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
         self._depth_rb = ctx.depth_renderbuffer((w, h), samples=self.samples)
         self._fbo = ctx.framebuffer([self._color_rb], self._depth_rb)
