@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from leafwind._validate import check_choice, check_int, check_real
 from leafwind.errors import GeometryError
+from leafwind.geometry._cdt import delaunay_flip
 from leafwind.geometry.mesh import Mesh, vertex_normals
 from leafwind.geometry.outline import normalize_outline, simplify_outline
 from leafwind.geometry.uv import TextureFrame
@@ -36,7 +37,12 @@ _SIDES = ("both", "upper", "lower")
 
 
 def triangulate_outline(outline: ArrayLike) -> NDArray[np.int64]:
-    """Triangulate a simple polygon by ear clipping (mapbox-earcut).
+    """Triangulate a simple polygon: ear clipping (mapbox-earcut), then Delaunay edge flips.
+
+    Earcut's triangles are fans of slivers; Lawson flips of the interior edges (the
+    outline's edges fixed, exact in-circle test) turn them into the polygon's constrained
+    Delaunay triangulation, which maximises the smallest angle over all triangulations of
+    the polygon with the same vertices.
 
     Parameters
     ----------
@@ -46,13 +52,15 @@ def triangulate_outline(outline: ArrayLike) -> NDArray[np.int64]:
     Returns
     -------
     ndarray of shape (K - 2, 3), int64
-        Indices into ``outline``, each triangle counter-clockwise in the (u, v) plane.
+        Indices into ``outline``, each triangle counter-clockwise in the (u, v) plane; no
+        interior edge has its opposite vertex strictly inside the circumcircle across it.
 
     References
     ----------
     mapbox/earcut, "The fastest and smallest JavaScript polygon triangulation library",
     https://github.com/mapbox/earcut (ear clipping with z-order hashing), via the
-    ``mapbox-earcut`` Python binding.
+    ``mapbox-earcut`` Python binding; C. L. Lawson (1977) for the flips, J. R. Shewchuk
+    (1997) for the exact predicates (:mod:`leafwind.geometry._cdt`).
     """
     import mapbox_earcut
 
@@ -65,7 +73,7 @@ def triangulate_outline(outline: ArrayLike) -> NDArray[np.int64]:
         raise GeometryError(
             f"triangulation of the outline failed: {len(tri)} triangles for {len(p)} points"
         )
-    return _orient_ccw(q, tri)
+    return delaunay_flip(p, _orient_ccw(q, tri))
 
 
 def _signed_areas(p: NDArray, tri: NDArray) -> NDArray:
@@ -365,10 +373,33 @@ def _grid_refine(
             break
         essential[extra] = True
     tri = np.concatenate(out)
+    # Each re-triangulated cell is already constrained Delaunay; cells that kept their cut
+    # triangles are not. Flip within cells only: an edge along a grid line stays.
+    tri = delaunay_flip(pts, tri, _grid_edges(pts, tri, us, vs, tol))
     used = np.unique(tri)
     remap = np.full(len(pts), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return pts[used], remap[tri]
+
+
+def _grid_edges(pts: NDArray, tri: NDArray, us: NDArray, vs: NDArray, tol: float) -> NDArray:
+    """``fixed[t, i]``: the edge opposite ``tri[t, i]`` lies along a grid line."""
+    fixed = np.zeros(tri.shape, dtype=bool)
+    for axis, lines in ((0, us), (1, vs)):
+        line = _line_index(pts[:, axis], lines, tol)
+        a, b = line[tri[:, [1, 2, 0]]], line[tri[:, [2, 0, 1]]]
+        fixed |= (a >= 0) & (a == b)
+    return fixed
+
+
+def _line_index(x: NDArray, lines: NDArray, tol: float) -> NDArray:
+    """The index of the line each x lies on (within tol), else -1."""
+    if len(lines) == 0:
+        return np.full(len(x), -1, dtype=np.int64)
+    i = np.clip(np.searchsorted(lines, x), 1, max(1, len(lines) - 1))
+    i = np.where(np.abs(x - lines[np.minimum(i, len(lines) - 1)])
+                 <= np.abs(x - lines[i - 1]), np.minimum(i, len(lines) - 1), i - 1)
+    return np.where(np.abs(x - lines[i]) <= tol, i, -1).astype(np.int64)
 
 
 def _near_any(x: NDArray, lines: NDArray, tol: float) -> NDArray:
