@@ -10,11 +10,15 @@ so ``leafwind --help`` stays fast.
 
 from __future__ import annotations
 
+import enum
+import functools
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 import typer
+from typer.core import TyperGroup
 
 from leafwind import __version__
 from leafwind.errors import LeafwindError
@@ -37,8 +41,20 @@ except ImportError:
     _EXITS = (typer.Exit,)
     _ABORTS = (typer.Abort,)
 
+#: The order ``leafwind --help`` lists the commands in: the main job first.
+COMMAND_ORDER = ("render", "view", "export", "poses", "mesh", "noise", "scene")
+
+
+class _OrderedGroup(TyperGroup):
+    def list_commands(self, ctx: Any) -> list[str]:
+        names = list(super().list_commands(ctx))
+        rank = {n: i for i, n in enumerate(COMMAND_ORDER)}
+        return sorted(names, key=lambda n: rank.get(n, len(rank)))
+
+
 app = typer.Typer(
     name="leafwind",
+    cls=_OrderedGroup,
     help="Leaves that move naturally in wind: noise, meshes, poses, renders and exports.",
     no_args_is_help=True,
     add_completion=False,
@@ -68,15 +84,79 @@ def fail(message: str) -> None:
     raise LeafwindError(message)
 
 
+# ----------------------------------------------------- choices, and flags in messages
+class Quality(enum.StrEnum):
+    draft = "draft"
+    normal = "normal"
+    high = "high"
+
+
+class Motion(enum.StrEnum):
+    gpu = "gpu"
+    cpu = "cpu"
+
+
+class Method(enum.StrEnum):
+    mpd = "mpd"
+    sra = "sra"
+    spectral = "spectral"
+    exact = "exact"
+
+
+class Dtype(enum.StrEnum):
+    float64 = "float64"
+    float32 = "float32"
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def flag_message(message: str, flags: dict[str, str]) -> str:
+    """``message`` with its leading API parameter name replaced by the command's flag
+    (``n_levels must be …`` → ``--levels must be …``; ``seed: must …`` → ``--seed must
+    …``). Only the first word, and only an exact name in ``flags``."""
+    word, sep, rest = message.partition(" ")
+    flag = flags.get(word[:-1] if word.endswith(":") else word)
+    return f"{flag} {rest}" if flag is not None and sep else message
+
+
+def flags(**names: str) -> Callable[[_F], _F]:
+    """Name the command's flags in its errors: ``@flags(n_levels="--levels")`` maps the
+    API's parameter names to what the user typed (the Python API keeps its own names)."""
+
+    def wrap(fn: _F) -> _F:
+        @functools.wraps(fn)
+        def command(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(*args, **kwargs)
+            except LeafwindError as exc:
+                text = flag_message(str(exc), names)
+                if text != str(exc):
+                    exc.args = (text,)
+                raise
+
+        return command  # type: ignore[return-value]
+
+    return wrap
+
+
+_SCENE_FLAGS = {"duration": "--duration", "fps": "--fps", "seed": "--seed", "rng": "--seed"}
+
+
 # --------------------------------------------------------------------------- noise
 @app.command("noise")
+@flags(n_levels="--levels", beta="--beta", hurst="--hurst", sigma="--sigma", size="--count",
+       method="--method", rng="--seed", seed="--seed", dtype="--dtype", periodic="--periodic")
 def noise_cmd(
     output: Annotated[
         Path, typer.Option("--output", "-o", help="Output file: .npy or .csv.")
     ],
-    method: Annotated[str, typer.Option(help="mpd, sra, spectral or exact.")] = "mpd",
-    beta: Annotated[float | None, typer.Option(help="Spectral exponent β (1 < β < 3).")] = None,
-    hurst: Annotated[float | None, typer.Option(help="Hurst exponent H (β = 2H + 1).")] = None,
+    method: Annotated[Method, typer.Option(help="Generator.")] = Method.mpd,
+    beta: Annotated[float | None, typer.Option(
+        help="Spectral exponent β (1 < β < 3). Default: 2.0 (Brownian motion) unless "
+             "--hurst is given.")] = None,
+    hurst: Annotated[float | None, typer.Option(
+        help="Hurst exponent H (β = 2H + 1), instead of --beta.")] = None,
     levels: Annotated[
         int, typer.Option(help="Levels: each series has 2**levels + 1 samples.")
     ] = 12,
@@ -84,7 +164,7 @@ def noise_cmd(
     sigma: Annotated[float, typer.Option(help="Standard deviation of X(1).")] = 1.0,
     seed: Annotated[int | None, typer.Option(help="Random seed (default: fresh entropy).")] = None,
     periodic: Annotated[bool, typer.Option("--periodic", help="Make each series loop.")] = False,
-    dtype: Annotated[str, typer.Option(help="float64 or float32.")] = "float64",
+    dtype: Annotated[Dtype, typer.Option(help="Sample type.")] = Dtype.float64,
     plot: Annotated[
         Path | None, typer.Option(help="Also write a PNG: series and log-log PSD.")
     ] = None,
@@ -104,8 +184,14 @@ def noise_cmd(
         check_png_path(plot, "--plot")
     if count < 1:
         fail(f"--count must be ≥ 1, got {count}")
-    x = fbm(levels, beta=beta, hurst=hurst, sigma=sigma, size=count, method=method,
-            periodic=periodic, rng=seed, dtype=check_dtype(dtype))
+    if beta is not None and hurst is not None:
+        fail(f"give --beta or --hurst, not both (β = 2H + 1), got --beta {beta:g} "
+             f"and --hurst {hurst:g}")
+    if beta is None and hurst is None:
+        beta = 2.0
+    method_name = method.value
+    x = fbm(levels, beta=beta, hurst=hurst, sigma=sigma, size=count, method=method_name,
+            periodic=periodic, rng=seed, dtype=check_dtype(dtype.value))
     series = x[:, :-1] if periodic else x
     b = np.atleast_1d(spectral_exponent(series)) if series.shape[-1] >= 64 else None
     h = np.atleast_1d(hurst_exponent(series)) if series.shape[-1] >= 64 else None
@@ -114,13 +200,13 @@ def noise_cmd(
         from leafwind.plot import noise_figure
 
         target = beta if beta is not None else 2 * float(hurst) + 1  # type: ignore[arg-type]
-        png = noise_figure(series, beta_target=target, method=method)
+        png = noise_figure(series, beta_target=target, method=method_name)
     save_array(out_path, x)
     if png is not None:
         from leafwind.plot import save_png
 
         save_png(plot, png)  # type: ignore[arg-type]
-    console = Console(stderr=False, highlight=False)
+    console = Console(stderr=False, highlight=False, soft_wrap=True)  # never split a shape
     console.print(f"wrote {out_path} {x.shape} {x.dtype}")
     if b is not None and h is not None and len(b) == 1:
         console.print(f"fitted beta = {b[0]:.3f}   H = {h[0]:.3f}   (1 series)")
@@ -157,15 +243,19 @@ def scene_check_cmd(
     scene.check()  # what render / export build: outline, photo, texture file
     rig = scene.rig
     c = scene.config
-    typer.echo(f"{file}: ok: {scene.n_leaves} leaves on {len(rig.branches)} branches, "
+    from leafwind._text import plural
+
+    typer.echo(f"{file}: ok: {plural(scene.n_leaves, 'leaf', 'leaves')} on "
+               f"{plural(len(rig.branches), 'branch', 'branches')}, "
                f"{c.layout.kind} layout, wind {c.wind.preset} {scene.wind.speed:g} m/s, "
                f"{c.duration:g} s at {c.fps:g} fps")
 
 
 @app.command("poses")
+@flags(**_SCENE_FLAGS)
 def poses_cmd(
     scene_file: Annotated[
-        Path | None, typer.Argument(metavar="[SCENE]", help="Scene file (default: embedded).")
+        Path | None, typer.Argument(metavar="SCENE", help="Scene file (default: embedded).")
     ] = None,
     output: Annotated[Path, typer.Option("--output", "-o", help="Output .npz.")] = Path(
         "poses.npz"),
@@ -212,9 +302,11 @@ def poses_cmd(
 
 # ------------------------------------------------------------------ export (glTF)
 @app.command("export")
+@flags(**_SCENE_FLAGS, texture_resolution="--texture-size", tolerance="--tolerance",
+       loop="--loop")
 def export_cmd(
     scene_file: Annotated[
-        Path | None, typer.Argument(metavar="[SCENE]", help="Scene file (default: embedded).")
+        Path | None, typer.Argument(metavar="SCENE", help="Scene file (default: embedded).")
     ] = None,
     output: Annotated[
         Path, typer.Option("--output", "-o",
@@ -233,21 +325,19 @@ def export_cmd(
     texture_size: Annotated[int, typer.Option(help="Leaf texture pixels (longer side).")] = 512,
 ) -> None:
     """Export the scene with its wind motion baked into a glTF 2.0 animation."""
-    from leafwind.export.gltf import check_gltf_path, save_gltf
-    from leafwind.scene import load_scene
+    from leafwind.export.cli_support import run_export
 
-    check_gltf_path(output, "--output")
-    scene = load_scene(scene_file)
-    if seed is not None:
-        scene = scene.with_(seed=seed)
-    paths = save_gltf(output, scene, duration=duration, fps=fps, tolerance=tolerance,
-                      loop=loop, texture_resolution=texture_size)
-    for p in paths:
-        typer.echo(f"wrote {p}")
+    for line in run_export(scene_file=scene_file, output=output, duration=duration, fps=fps,
+                           seed=seed, tolerance=tolerance, loop=loop,
+                           texture_size=texture_size):
+        typer.echo(line)
 
 
 # ---------------------------------------------------------------------- mesh
 @app.command("mesh")
+@flags(detail="--detail", max_triangles="--max-triangles", resolution="--texture-size",
+       texture_size="--texture-size", rng="--seed", seed="--seed", fold="--fold",
+       curl="--curl", length="--length", petiole_end="--petiole-end")
 def mesh_cmd(
     output: Annotated[
         Path, typer.Option("--output", "-o", help="Output: .obj (+ .mtl, .png) or .glb.")
@@ -294,9 +384,12 @@ def mesh_cmd(
 
 # -------------------------------------------------------------------- render
 @app.command("render")
+@flags(**_SCENE_FLAGS, size="--size", quality="--quality", motion="--motion",
+       poster="--poster")
 def render_cmd(
     scene: Annotated[
-        Path | None, typer.Argument(help="Scene TOML file (default: the embedded scene).")
+        Path | None, typer.Argument(metavar="SCENE",
+                                    help="Scene TOML file (default: the embedded scene).")
     ] = None,
     output: Annotated[
         str | None, typer.Option(
@@ -309,8 +402,9 @@ def render_cmd(
     fps: Annotated[float | None, typer.Option(help="Frames per second (default: scene's).")] = None,
     size: Annotated[str | None, typer.Option(help="WIDTHxHEIGHT, e.g. 1280x720.")] = None,
     seed: Annotated[int | None, typer.Option(help="Override the scene's seed.")] = None,
-    quality: Annotated[str, typer.Option(help="draft, normal or high.")] = "normal",
-    motion: Annotated[str, typer.Option(help="gpu (vertex shader) or cpu (reference).")] = "gpu",
+    quality: Annotated[Quality, typer.Option(help="Render quality.")] = Quality.normal,
+    motion: Annotated[Motion, typer.Option(
+        help="gpu (vertex shader) or cpu (reference).")] = Motion.gpu,
     poster: Annotated[
         Path | None, typer.Option(help="Also write the middle frame as a PNG.")
     ] = None,
@@ -319,19 +413,24 @@ def render_cmd(
     from leafwind.render.cli_support import run_render
 
     for line in run_render(scene=scene, output=output, duration=duration, fps=fps, size=size,
-                           seed=seed, quality=quality, motion=motion, poster=poster):
+                           seed=seed, quality=quality.value, motion=motion.value,
+                           poster=poster):
         typer.echo(line)
 
 
 # ---------------------------------------------------------------------- view
 @app.command("view")
+@flags(size="--size", quality="--quality", motion="--motion", save_to="--save-to",
+       at="--at")
 def view_cmd(
     scene: Annotated[
-        Path | None, typer.Argument(help="Scene TOML file (default: the embedded scene).")
+        Path | None, typer.Argument(metavar="SCENE",
+                                    help="Scene TOML file (default: the embedded scene).")
     ] = None,
     size: Annotated[str, typer.Option(help="Window WIDTHxHEIGHT.")] = "960x540",
-    quality: Annotated[str, typer.Option(help="draft, normal or high (as render).")] = "normal",
-    motion: Annotated[str, typer.Option(help="gpu (vertex shader) or cpu (reference).")] = "gpu",
+    quality: Annotated[Quality, typer.Option(help="As render.")] = Quality.normal,
+    motion: Annotated[Motion, typer.Option(
+        help="gpu (vertex shader) or cpu (reference).")] = Motion.gpu,
     save_to: Annotated[
         Path, typer.Option(help="Where Ctrl+S saves the settings; screenshots, videos beside.")
     ] = Path("leafwind-view.toml"),
@@ -351,7 +450,7 @@ def view_cmd(
 
     dims = parse_size(size)
     actions = [parse_action(a) for a in at or ()]
-    run_viewer(scene, size=dims, quality=quality, motion=motion, save_to=save_to,
+    run_viewer(scene, size=dims, quality=quality.value, motion=motion.value, save_to=save_to,
                actions=actions, help=help_, layout_json=layout_json)
 
 
@@ -372,6 +471,9 @@ def main(argv: list[str] | None = None) -> int:
         if type(exc).__name__ == "NoArgsIsHelpError":
             return main(["--help"])
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        # This typer words a bad choice "Invalid value for '--quality': Value error, 'x' is
+        # not one of ...": drop the inner label.
+        message = message.replace(": Value error, ", ": ")
         typer.echo(f"leafwind: error: {_one_line(message)}", err=True)
         return 1
     except OSError as exc:

@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from leafwind._text import plural
 from leafwind.cli import main
 from leafwind.errors import GeometryError, LeafwindError
 from leafwind.geometry import cli_support
@@ -151,8 +152,8 @@ def test_minimum_max_triangles_and_plurals(tmp_path, capsys):
                         "--max-triangles", str(cli_support.MIN_TRIANGLES))
     assert rc == 0, err
     assert f"{cli_support.MIN_TRIANGLES} triangles per side" in out
-    assert cli_support._plural(1, "triangle") == "1 triangle"
-    assert cli_support._plural(2, "key point") == "2 key points"
+    assert plural(1, "triangle") == "1 triangle"
+    assert plural(2, "key point") == "2 key points"
 
 
 def test_report_lists_main_file_last(tmp_path, capsys):

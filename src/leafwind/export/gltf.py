@@ -50,6 +50,7 @@ from __future__ import annotations
 import io
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -435,7 +436,8 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index:
 def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None = None,
                  tolerance: float | None = None, loop: bool | None = None,
                  texture_resolution: int = 512,
-                 leaves_per_chunk: int | None = None) -> GltfPacker:
+                 leaves_per_chunk: int | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> GltfPacker:
     """The glTF document of ``scene`` with its motion baked (bytes not yet laid out).
 
     The leaves are baked, reduced and packed a chunk at a time, so memory stays bounded by
@@ -454,6 +456,9 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         Pixels along the leaf texture's longer side (16-8192).
     leaves_per_chunk : int, optional
         Leaves baked at once; default about 32768 leaf-keys' worth.
+    progress : callable, optional
+        Called as ``progress(done, total)`` with leaves baked so far: once with 0 when
+        the baking starts, then after each chunk (the library prints nothing itself).
 
     Returns
     -------
@@ -471,6 +476,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     res = check_int("texture_resolution", texture_resolution, lo=16, hi=8192, error=ExportError)
     if loop is not None and not isinstance(loop, bool):
         raise ExportError(f"loop must be True, False or None, got {loop!r}")
+    if progress is not None and not callable(progress):
+        raise ExportError(f"progress must be callable or None, got {type(progress).__name__}")
     times, t32 = key_times(duration, fps)
     if leaves_per_chunk is None:
         leaves_per_chunk = max(1, _CHUNK_KEYS // times.size)
@@ -527,6 +534,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
             _emit(p, anim, t32, nodes[nb + b], nb + b, path, values[b], bool(static[b]),
                   keep[b], is_rot)
     del branch_t, branch_r, prepared
+    if progress is not None:
+        progress(0, n_l)
     for lo in range(0, n_l, chunk):
         hi = min(n_l, lo + chunk)
         tr = _bake_leaves(scene, times, lo, hi, loop)
@@ -546,6 +555,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
                 _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
                       keep[j], is_rot)
         del tr, prepared
+        if progress is not None:
+            progress(hi, n_l)
     if anim.channels:
         doc.animations = [anim]
     info: dict[str, Any] = {"duration": float(times[-1]), "fps": float(fps),

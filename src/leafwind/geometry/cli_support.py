@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from leafwind._io import check_writable, write_files_atomic
+from leafwind._text import plural
 from leafwind._validate import check_choice, check_int, check_real
 from leafwind.errors import GeometryError, LeafwindError
 from leafwind.geometry.export import glb_bytes, leaf_parts, obj_files
@@ -22,10 +23,6 @@ __all__ = ["MIN_TRIANGLES", "check_output_path", "run_mesh", "write_files_atomic
 #: The fewest triangles per side ``leafwind mesh --max-triangles`` accepts: fewer draws a
 #: leaf as a lone triangle or a diamond, not a leaf.
 MIN_TRIANGLES = 4
-
-
-def _plural(n: int, word: str) -> str:
-    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def check_output_path(path: str | os.PathLike[str], *,
@@ -135,8 +132,8 @@ def run_mesh(
     lam = parts[0].mesh
     return [
         f"{spec.name}: lamina {spec.lamina_length * 100:.1f} x {spec.lamina_width * 100:.1f} cm,"
-        f" {_plural(len(spec.outline), 'key point')},"
-        f" {_plural(lam.triangle_count, 'triangle')} per side;"
+        f" {plural(len(spec.outline), 'key point')},"
+        f" {plural(lam.triangle_count, 'triangle')} per side;"
         f" petiole {spec.petiole_length * 100:.1f} cm",
         *(f"wrote {p}" for p in written),
     ]

@@ -35,6 +35,7 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
                fps: float | None, size: str | None, seed: int | None, quality: str,
                motion: str, poster: Path | None) -> list[str]:
     """Render and return the lines to print; raises LeafwindError on bad input."""
+    from leafwind._text import plural
     from leafwind.export.video import check_output
     from leafwind.render.job import parse_size, prepare_render
     from leafwind.scene import load_scene
@@ -54,7 +55,7 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
         lines.append(f"note: GPU motion cannot pose this rig ({res.motion_fallback}); "
                      f"used CPU motion")
     n = res.frames
-    lines.append(f"wrote {out} ({n} frame{'' if n == 1 else 's'}, "
+    lines.append(f"wrote {out} ({plural(n, 'frame')}, "
                  f"{res.size[0]}x{res.size[1]}, {res.fps:g} fps) in {res.seconds:.1f} s "
                  f"({job.frames / res.seconds:.1f} fps)")
     if res.poster is not None:

@@ -35,6 +35,7 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
     """
     from rich.console import Console
 
+    from leafwind._text import plural
     from leafwind.errors import ConfigError
 
     if Path(output).suffix.lower() != ".npz":
@@ -75,10 +76,12 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
     write_poses(output, arrays)
     out = Console(highlight=False)
     shapes = ", ".join(f"{k} {arrays[k].shape}" for k in POSES_ARRAYS[1:3])
-    out.print(f"wrote {output}: {scene.n_leaves} leaves × {times.size} frames ({shapes})")
+    # soft_wrap: a narrow terminal wraps the line where it must, never inside a shape.
+    out.print(f"wrote {output}: {plural(scene.n_leaves, 'leaf', 'leaves')} × "
+              f"{plural(times.size, 'frame')} ({shapes})", soft_wrap=True)
     if png is not None:
         from leafwind.plot import save_png
 
         save_png(plot, png)
-        out.print(f"wrote {plot}")
+        out.print(f"wrote {plot}", soft_wrap=True)
     return arrays
