@@ -141,3 +141,106 @@ def test_level_of_detail():
 def test_bad_parameters(kw):
     with pytest.raises(GeometryError):
         lamina_mesh(OUTLINES["convex"], **kw)
+
+
+def _flippable_edges(p, t, fixed_line=None):
+    """Interior edges whose opposite vertex is strictly inside the circumcircle across them
+    (exact rational arithmetic), optionally ignoring edges along the grid lines."""
+    from fractions import Fraction
+
+    e = np.concatenate([t[:, [1, 2]], t[:, [2, 0]], t[:, [0, 1]]])
+    opp = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    lookup = {(int(a), int(b)): int(o) for (a, b), o in zip(e, opp, strict=True)}
+    bad = []
+    for (a, b), c in lookup.items():
+        d = lookup.get((b, a))
+        if d is None or a > b or (fixed_line is not None and fixed_line(p[a], p[b])):
+            continue
+        # Triangle (c, a, b) is ccw; is d inside its circumcircle?
+        rows = []
+        for v in (c, a, b):
+            x = Fraction(float(p[v, 0])) - Fraction(float(p[d, 0]))
+            y = Fraction(float(p[v, 1])) - Fraction(float(p[d, 1]))
+            rows.append((x, y, x * x + y * y))
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = rows
+        det = a1 * (b2 * c3 - b3 * c2) - a2 * (b1 * c3 - b3 * c1) + a3 * (b1 * c2 - b2 * c1)
+        if det > 0:
+            bad.append((a, b))
+    return bad
+
+
+def _min_angle(p, t):
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+
+    def ang(x, y, z):
+        u, v = y - x, z - x
+        return np.arctan2(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]), (u * v).sum(axis=1))
+
+    return np.degrees(np.concatenate([ang(a, b, c), ang(b, c, a), ang(c, a, b)]))
+
+
+@pytest.mark.parametrize("name", sorted(OUTLINES))
+def test_outline_triangulation_is_constrained_delaunay(name):
+    ring = normalize_outline(OUTLINES[name])
+    p, t = lamina_triangulation(ring)
+    assert _flippable_edges(p, t) == []
+
+
+def test_default_leaf_is_constrained_delaunay_and_better_shaped_than_earcut():
+    import mapbox_earcut
+
+    o = default_outline()
+    p, t = lamina_triangulation(o)
+    assert _flippable_edges(p, t) == []
+    raw = np.asarray(mapbox_earcut.triangulate_float64(
+        o - o.mean(axis=0), np.array([len(o)], dtype=np.uint32)), dtype=np.int64).reshape(-1, 3)
+    from leafwind.geometry.lamina import _orient_ccw
+
+    assert _flippable_edges(o, _orient_ccw(o, raw)), "earcut's fan should not be Delaunay"
+    before, after = _min_angle(o, raw), _min_angle(p, t)
+    assert after.min() > 10 * before.min() and after.min() > 4.0
+    assert np.median(after) > np.median(before)
+    assert np.mean(after < 10) < np.mean(before < 10)
+
+
+@pytest.mark.parametrize("detail", [5, 10])
+def test_refined_triangulation_is_delaunay_within_cells(detail):
+    o = default_outline()
+    p, t = lamina_triangulation(o, detail=detail)
+    h = np.ptp(o[:, 1]) / detail
+
+    def on_one_grid_line(a, b):  # grid-line edges stay: the cells' sides
+        g = np.abs(np.array([a, b]) / h - np.round(np.array([a, b]) / h)) <= 1e-9 / h
+        same = np.round(a / h) == np.round(b / h)
+        return bool(np.any(g.all(axis=0) & same))
+
+    assert _flippable_edges(p, t, on_one_grid_line) == []
+    assert _min_angle(p, t).min() > 0.5
+
+
+def test_compiled_and_interpreted_flips_agree():
+    import mapbox_earcut
+
+    from leafwind.geometry import _cdt
+    from leafwind.geometry.lamina import _orient_ccw
+
+    ring = normalize_outline(OUTLINES["lobed"])
+    raw = np.asarray(mapbox_earcut.triangulate_float64(
+        ring - ring.mean(axis=0), np.array([len(ring)], dtype=np.uint32)), dtype=np.int64)
+    raw = _orient_ccw(ring - ring.mean(axis=0), raw.reshape(-1, 3))
+    assert _cdt.have_jit(), "numba is a dependency: the compiled path must be in use"
+    a = _cdt.delaunay_flip(ring, raw, jit=True)
+    b = _cdt.delaunay_flip(ring, raw, jit=False)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_exact_predicates_on_cocircular_and_collinear_points():
+    from leafwind.geometry._cdt import incircle, orient2d
+
+    # The corners of a grid cell are exactly cocircular; the float determinant is not 0.
+    h = 0.1
+    assert incircle([0, 0], [h, 0], [h, h], [0, h]) == 0.0
+    assert incircle([0, 0], [1, 0], [0, 1], [0.3, 0.3]) > 0
+    assert incircle([0, 0], [1, 0], [0, 1], [1.0, 1.0 + 1e-15]) < 0
+    assert orient2d([0.1, 0.1], [0.2, 0.2], [0.3, 0.3]) == 0.0
+    assert orient2d([0, 0], [1, 0], [0.5, 1e-300]) > 0
