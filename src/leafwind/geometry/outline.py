@@ -216,32 +216,45 @@ def _check_simple(p: NDArray[np.float64], orig: NDArray[np.intp], name: str) -> 
 
     lo = np.minimum(a, b)
     hi = np.maximum(a, b)
-    chunk = max(1, 2_000_000 // max(k, 1))
-    j = np.arange(k)
-    for start in range(0, k, chunk):
-        i = np.arange(start, min(k, start + chunk))[:, None]
-        # Non-adjacent pairs with j > i.
-        pair = (j[None, :] > i + 1) & ~((i == 0) & (j[None, :] == k - 1))
-        if not pair.any():
+    # Sweep along u: with the edges sorted by their lowest u, the edges whose u-range can
+    # meet edge s[p]'s are s[p + 1 : end[p]], so only pairs that overlap in u are tested
+    # (about 2 per edge for a leaf) instead of all k^2 / 2.
+    s = np.argsort(lo[:, 0], kind="stable")
+    lo_u = lo[s, 0]
+    end = np.searchsorted(lo_u, hi[s, 0], side="right")
+    counts = np.maximum(end - np.arange(k) - 1, 0)
+    cum = np.cumsum(counts)
+    block = np.searchsorted(cum, np.arange(1, int(cum[-1]) // 2_000_000 + 2) * 2_000_000)
+    best: tuple[int, int] | None = None
+    first = 0
+    for last in np.append(np.minimum(block, k - 1), k - 1):
+        ps = np.arange(first, int(last) + 1)
+        first = int(last) + 1
+        c = counts[ps]
+        if ps.size == 0 or not c.any():
             continue
-        lo_i, hi_i = lo[i[:, 0]][:, None, :], hi[i[:, 0]][:, None, :]
-        overlap = np.all((lo_i <= hi[None, :, :]) & (lo[None, :, :] <= hi_i), axis=2)
-        cand = pair & overlap
-        if not cand.any():
-            continue
-        ii, jj = np.nonzero(cand)
-        ii = ii + start
+        rep = np.repeat(ps, c)
+        q = rep + 1 + np.arange(len(rep)) - np.repeat(np.cumsum(c) - c, c)
+        ii, jj = np.minimum(s[rep], s[q]), np.maximum(s[rep], s[q])
+        keep = (jj > ii + 1) & ~((ii == 0) & (jj == k - 1))
+        keep &= np.all((lo[ii] <= hi[jj]) & (lo[jj] <= hi[ii]), axis=1)
+        ii, jj = ii[keep], jj[keep]
         a1, b1, a2, b2 = a[ii], b[ii], a[jj], b[jj]
         o1, o2 = orient(a1, b1, a2), orient(a1, b1, b2)
         o3, o4 = orient(a2, b2, a1), orient(a2, b2, b1)
-        hit = (o1 * o2 <= 0) & (o3 * o4 <= 0)
-        if hit.any():
-            h = int(np.flatnonzero(hit)[0])
-            e1, e2 = int(ii[h]), int(jj[h])
-            raise GeometryError(
-                f"{name} self-intersects: edge from point {orig[e1]} to {orig[(e1 + 1) % k]} "
-                f"meets edge from point {orig[e2]} to {orig[(e2 + 1) % k]}"
-            )
+        hit = np.flatnonzero((o1 * o2 <= 0) & (o3 * o4 <= 0))
+        if hit.size:
+            h = hit[np.lexsort((jj[hit], ii[hit]))[0]]
+            pair = (int(ii[h]), int(jj[h]))
+            best = pair if best is None else min(best, pair)
+        if first >= k:
+            break
+    if best is not None:
+        e1, e2 = best
+        raise GeometryError(
+            f"{name} self-intersects: edge from point {orig[e1]} to {orig[(e1 + 1) % k]} "
+            f"meets edge from point {orig[e2]} to {orig[(e2 + 1) % k]}"
+        )
 
 
 def _seg_dist(pts: NDArray, a: NDArray, b: NDArray) -> NDArray:
