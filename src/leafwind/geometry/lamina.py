@@ -11,6 +11,31 @@ Interior vertices come from cutting the triangulation along a square grid of lin
 and a cut point is made once per edge and shared by both triangles on that edge, so the
 mesh stays conforming, covers exactly the outline's area, and every triangle lies within
 one grid cell and on one side of the midrib, where the fold is linear.
+
+Earcut's triangles are fans of slivers, which shade badly once the lamina bends (normals
+interpolate across long thin triangles). :func:`triangulate_outline` therefore flips them
+(Lawson, exact in-circle test, :mod:`leafwind.geometry._cdt`) to the outline's constrained
+Delaunay triangulation: the outline's edges fixed, no interior edge with its opposite vertex
+inside the circumcircle across it. The refined mesh is flipped the same way within each
+cell, with the edges along grid lines fixed: the midrib must stay an edge, since the fold
+kinks there (a triangle across it would cut through the crease), and keeping the other grid
+lines keeps every triangle within one ``h`` x ``h`` cell, which bounds how far a flat
+triangle's chord departs from the curled surface (``h**2 * curl / length / 8``). Angles of
+the triangles (degrees; share of angles under 10 degrees), earcut -> now:
+
+========================  ====  ============  ==========  ==========  ===========
+outline                   F     min           median      under 10    lamina_mesh
+========================  ====  ============  ==========  ==========  ===========
+default leaf, detail 0    62    0.02 -> 4.5   30 -> 45    37 -> 24 %  0.5 -> 4 ms
+default leaf, detail 5    94    0.04 -> 1.0   45 -> 51    24 -> 11 %
+default leaf, detail 10   167   0.05 -> 1.6   45 -> 48    17 -> 6 %   32 -> 25 ms
+serrated, 2,000 points    1998  0.06 -> 0.07  0.7 -> 51   55 -> 32 %  190 -> 10 ms
+========================  ====  ============  ==========  ==========  ===========
+
+The minimum cannot reach much higher without moving points: it is set by the outline's own
+sharp corners (the serrated teeth, the tip) and, when refined, by outline points that sit
+close to a grid line. (The 2,000-point time was dominated by the outline's
+self-intersection check, since made a sweep; earcut and the compiled flips take 6 ms.)
 """
 
 from __future__ import annotations
