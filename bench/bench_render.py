@@ -18,24 +18,46 @@ def _scene(n: int):
 
 
 def _cpu_per_frame(r, frames: int) -> float:
-    """CPU seconds the Python side spends per frame (submit + readback wait excluded)."""
+    """CPU seconds this thread spends per frame on the motion side (the per-frame update:
+    structural branch poses, uniforms, uploads), median over ``frames``; llvmpipe's own
+    rasterising threads and the GPU work are excluded (thread time, and the frame is
+    finished outside the timed part)."""
     r.render(0.0)
-    cpu = 0.0
+    per = []
     for i in range(frames):
-        a = time.process_time()
+        a = time.thread_time()
         r._update(i / 30)
-        cpu += time.process_time() - a
+        per.append(time.thread_time() - a)
         r.render_to_fbo(i / 30)
         r.ctx.finish()
-    return cpu / frames
+    return float(np.median(per))
 
 
-def _fps(r, frames: int, *, static: bool) -> float:
+def _update_isolated(r, calls: int = 400) -> float:
+    """Thread seconds of the per-frame update alone (median): leafwind's own CPU work for a
+    frame with GPU motion, without the software rasteriser's synchronisation that a texture
+    write after a finished frame costs on llvmpipe (asynchronous on a hardware GPU)."""
+    per = []
+    for i in range(calls):
+        a = time.thread_time()
+        r._update(i / 30)
+        per.append(time.thread_time() - a)
+    return float(np.median(per))
+
+
+def _fps_pair(r, frames: int) -> tuple[float, float]:
+    """Frames per second animated and static, interleaved frame by frame (medians), so
+    the machine's drift affects both alike."""
     r.render(0.0)
-    a = time.perf_counter()
+    anim, stat = [], []
     for i in range(frames):
-        r.render(0.0 if static else i / 30)
-    return frames / (time.perf_counter() - a)
+        a = time.perf_counter()
+        r.render((i + 1) / 30)
+        anim.append(time.perf_counter() - a)
+        a = time.perf_counter()
+        r.render(0.0)
+        stat.append(time.perf_counter() - a)
+    return 1.0 / float(np.median(anim)), 1.0 / float(np.median(stat))
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -45,19 +67,21 @@ def run(quick: bool = False) -> list[dict]:
 
     ctx = create_context()
     rows: list[dict] = []
-    frames = 5 if quick else 15
+    frames = 9 if quick else 41
     size = (320, 180)
     base = None
     for n in (1_000, 10_000, 100_000):
         r = Renderer(_scene(n), size=size, samples=0, shadow_size=1024, ctx=ctx)
         cpu = _cpu_per_frame(r, frames)
-        base = cpu if base is None else base
+        iso = _update_isolated(r)
+        base = (cpu, iso) if base is None else base
         rows.append({"bench": "cpu_per_frame_gpu_motion", "leaves": n,
-                     "cpu_ms": 1e3 * cpu, "ratio_vs_1k": cpu / base,
+                     "structural_branches": int((r._struct_pos >= 0).sum()),
+                     "cpu_ms": 1e3 * cpu, "ratio_vs_1k": cpu / base[0],
+                     "update_us_isolated": 1e6 * iso, "isolated_ratio_vs_1k": iso / base[1],
                      "lod_leaves": r.stats.lod_leaves, "triangles": r.triangles_per_frame})
     r = Renderer(_scene(10_000), size=size, samples=0, shadow_size=1024, ctx=ctx)
-    anim = _fps(r, frames, static=False)
-    stat = _fps(r, frames, static=True)
+    anim, stat = _fps_pair(r, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
                  "fps_static": stat, "ratio": anim / stat})
     # The job: wall time vs render-only and encode-only, 1280x720 default scene.
