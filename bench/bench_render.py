@@ -84,7 +84,10 @@ def run(quick: bool = False) -> list[dict]:
     anim, stat = _fps_pair(r, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
                  "fps_static": stat, "ratio": anim / stat})
-    # The job: wall time vs render-only and encode-only, 1280x720 default scene.
+    # The job: wall time vs render-only and encode-only, 1280x720 default scene. Like for
+    # like: render-only is everything the job does but encode (its own context, renderer
+    # and texture set-up, every frame rendered and read back); encode-only streams the
+    # same number of frames to ffmpeg.
     sc = _scene(1)
     dur = 1.0 if quick else 3.0
     with tempfile.TemporaryDirectory() as d:
@@ -92,16 +95,19 @@ def run(quick: bool = False) -> list[dict]:
         a = time.perf_counter()
         res = render_video(sc, out, duration=dur, size=(1280, 720))
         wall = time.perf_counter() - a
-        r = Renderer(sc, size=(1280, 720), ctx=ctx)
         n = res.frames
         a = time.perf_counter()
-        imgs = [r.render(i / 30) for i in range(min(n, 30))]
-        render_only = (time.perf_counter() - a) * n / len(imgs)
+        own = create_context()
+        r = Renderer(sc, size=(1280, 720), ctx=own)
+        imgs = [r.render(i / 30) for i in range(n)]
+        render_only = time.perf_counter() - a
+        own.release()
         a = time.perf_counter()
         with open_sink(Path(d) / "e.mp4", (1280, 720), 30) as sink:
-            for i in range(n):
-                sink.write(imgs[i % len(imgs)])
+            for img in imgs:
+                sink.write(img)
         encode_only = time.perf_counter() - a
+        del imgs
     rows.append({"bench": "demo_job", "frames": n, "wall_s": wall, "render_only_s": render_only,
                  "encode_only_s": encode_only,
                  "wall_vs_max": wall / max(render_only, encode_only)})
