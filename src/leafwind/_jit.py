@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from types import ModuleType
 
-__all__ = ["JIT_OPTIONS", "numba_or_none"]
+__all__ = ["JIT_OPTIONS", "LazyKernel", "numba_or_none"]
 
 #: Options every kernel is compiled with: cached on disk, releases the GIL, numpy's
 #: floating-point error semantics (no exceptions, no fast-math: the same bytes as numpy).
@@ -26,3 +26,30 @@ def numba_or_none() -> ModuleType | None:
     except ImportError:
         return None
     return numba
+
+
+class LazyKernel:
+    """A kernel compiled on first use: ``build(numba)`` returns the compiled object.
+
+    ``get()`` returns it, or None without numba / with ``LEAFWIND_NO_JIT``; ``loaded``
+    says whether the build has been tried (so callers can skip numba's import for small
+    work until something has paid for it).
+    """
+
+    __slots__ = ("_build", "_done", "_value")
+
+    def __init__(self, build):  # build: Callable[[ModuleType], object]
+        self._build = build
+        self._done = False
+        self._value = None
+
+    @property
+    def loaded(self) -> bool:
+        return self._done
+
+    def get(self):
+        if not self._done:
+            numba = numba_or_none()
+            self._value = None if numba is None else self._build(numba)
+            self._done = True
+        return self._value

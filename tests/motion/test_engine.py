@@ -164,7 +164,10 @@ def test_no_jit_env_forces_numpy(monkeypatch):
     from leafwind.motion import _kernels
 
     monkeypatch.setenv("LEAFWIND_NO_JIT", "1")
-    monkeypatch.setattr(_kernels, "_compiled", _kernels._UNSET)
+    from leafwind._jit import LazyKernel
+
+    # A fresh, not yet built kernel holder, so that the environment is read again.
+    monkeypatch.setattr(_kernels, "_KERNELS", LazyKernel(_kernels._build))
     rig = build_rig(twig(rng=0), rng=0)
     eng = WorldPoseEngine(rig)
     assert not eng.jit

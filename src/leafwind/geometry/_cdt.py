@@ -28,10 +28,10 @@ predicates", Discrete Comput. Geom. 18 (1997) 305-363.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from numpy.typing import NDArray
+
+from leafwind._jit import JIT_OPTIONS, LazyKernel
 
 __all__ = ["delaunay_flip", "have_jit", "incircle", "orient2d", "triangle_neighbours"]
 
@@ -310,29 +310,20 @@ _HELPERS = (_two_sum, _two_diff, _split, _two_product, _diff_expansion, _grow, _
             _mul, _sign, _orient_exact, _incircle_exact, _orient, _incircle, _other)
 
 
-def _compile():
-    if os.environ.get("LEAFWIND_NO_JIT", "") not in ("", "0"):
-        return None
-    try:
-        import numba
-        from numba.extending import register_jitable
-    except ImportError:
-        return None
+def _build(numba):
+    from numba.extending import register_jitable
+
     for f in _HELPERS:
         register_jitable(f)
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(_flip_kernel)
+    return numba.njit(**JIT_OPTIONS)(_flip_kernel)
 
 
-_UNSET = object()
-_jit: object = _UNSET
+_KERNEL = LazyKernel(_build)
 
 
 def have_jit() -> bool:
     """Whether the compiled flip kernel is available (numba imported on first use)."""
-    global _jit
-    if _jit is _UNSET:
-        _jit = _compile()
-    return _jit is not None
+    return _KERNEL.get() is not None
 
 
 def orient2d(a: NDArray, b: NDArray, c: NDArray) -> float:
@@ -403,7 +394,7 @@ def delaunay_flip(
         jit = len(tri) >= _JIT_MIN_TRIANGLES
     if jit and have_jit():
         flat = tri.ravel()
-        _jit(px, py, flat, nbr.ravel(), fx.ravel())  # type: ignore[operator]
+        _KERNEL.get()(px, py, flat, nbr.ravel(), fx.ravel())
         return flat.reshape(-1, 3)
     flat = tri.ravel().tolist()
     _flip_kernel(px.tolist(), py.tolist(), flat, nbr.ravel().tolist(), fx.ravel().tolist())

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from leafwind._jit import JIT_OPTIONS, numba_or_none
+from leafwind._jit import JIT_OPTIONS, LazyKernel
 
 __all__ = ["get_kernels"]
 
@@ -285,14 +285,7 @@ def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
 
 
 _HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_sincos_block": _sincos_block}
-_UNSET = object()
-_compiled: object = _UNSET
-
-
-def _compile():
-    numba = numba_or_none()
-    if numba is None:
-        return None
+def _build(numba):
     opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the
     # kernels (typed lazily, on their first call) see the compiled versions.
@@ -306,10 +299,10 @@ def _compile():
     }
 
 
+_KERNELS = LazyKernel(_build)
+
+
 def get_kernels() -> dict | None:
     """The compiled kernels (compiled on first call), or None without numba / with
     ``LEAFWIND_NO_JIT=1``."""
-    global _compiled
-    if _compiled is _UNSET:
-        _compiled = _compile()
-    return _compiled  # type: ignore[return-value]
+    return _KERNELS.get()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from leafwind._jit import JIT_OPTIONS, numba_or_none
+from leafwind._jit import JIT_OPTIONS, LazyKernel
 
 __all__ = ["have_jit", "mpd_refine", "mpd_refine_numpy"]
 
@@ -129,21 +129,12 @@ def _mpd_refine_jit(x, twice_std, block):  # pragma: no cover - compiled by numb
                     row[i] = ((row[i] * s + row[i - 1]) + row[i + 1]) * half_c
 
 
-def _compile():
-    numba = numba_or_none()
-    return None if numba is None else numba.njit(**JIT_OPTIONS)(_mpd_refine_jit)
-
-
-_UNSET = object()
-_jit: object = _UNSET
+_KERNEL = LazyKernel(lambda numba: numba.njit(**JIT_OPTIONS)(_mpd_refine_jit))
 
 
 def have_jit() -> bool:
     """Whether the compiled kernels are in use (numba imported lazily, on first use)."""
-    global _jit
-    if _jit is _UNSET:
-        _jit = _compile()
-    return _jit is not None
+    return _KERNEL.get() is not None
 
 
 def mpd_refine(x: np.ndarray, twice_std: np.ndarray, n_levels: int, *,
@@ -151,9 +142,9 @@ def mpd_refine(x: np.ndarray, twice_std: np.ndarray, n_levels: int, *,
     """:func:`mpd_refine_numpy`, compiled when numba is available (``jit=False`` forces numpy)."""
     # Small requests are not worth numba's import (about half a second per process): both
     # paths give the same bytes, so the choice is only about speed.
-    if jit is None and x.size < _JIT_MIN_SAMPLES and _jit is _UNSET:
+    if jit is None and x.size < _JIT_MIN_SAMPLES and not _KERNEL.loaded:
         jit = False
     if jit is not False and have_jit():
-        _jit(x, np.asarray(twice_std, dtype=np.float64), _JIT_BLOCK)  # type: ignore[operator]
+        _KERNEL.get()(x, np.asarray(twice_std, dtype=np.float64), _JIT_BLOCK)
     else:
         mpd_refine_numpy(x, twice_std, n_levels)
