@@ -6,11 +6,10 @@ files are written atomically, so Ctrl-C leaves either whole files or none.
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from leafwind._progress import progress_bar
 
 __all__ = ["export_progress", "run_export"]
 
@@ -32,35 +31,6 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     return [f"wrote {p}" for p in paths]
 
 
-@contextmanager
-def export_progress(console: Any = None) -> Iterator[Callable[[int, int], None] | None]:
-    """A ``progress(done, total)`` callback drawing a bar over the leaves baked, or None
-    (no bar) where the console is not a terminal: by default stderr, and only when it is a
-    terminal, as ``render`` does (a log or a pipe gets no bar and no stray blank line)."""
-    from rich.console import Console
-
-    if console is None:
-        console = Console(stderr=True, highlight=False)
-        if not sys.stderr.isatty():
-            console = None
-    if console is None or not console.is_terminal:
-        yield None
-        return
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    columns = (TextColumn("baking leaves"), BarColumn(), MofNCompleteColumn(),
-               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=True) as bar:
-        task = bar.add_task("export", total=None)
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        yield progress
+def export_progress(console: Any = None):
+    """The export's progress bar over the leaves baked (see :mod:`leafwind._progress`)."""
+    return progress_bar("baking leaves", console=console)

@@ -7,10 +7,10 @@ progress bar starts, so an error is one line on stderr and nothing else.
 from __future__ import annotations
 
 import os
-import sys
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from leafwind._progress import progress_bar
 
 if TYPE_CHECKING:
     from leafwind.render.job import RenderJob, RenderResult
@@ -64,31 +64,6 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
 
 
 def _run_with_progress(job: RenderJob) -> RenderResult:
-    """A progress bar on stderr while the job runs, only where stderr is a terminal (a
-    log or a pipe gets no bar and no stray blank line)."""
-    from rich.console import Console
-
-    console = Console(stderr=True, highlight=False)
-    if not console.is_terminal or not sys.stderr.isatty():
-        return job.run()
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    columns = (TextColumn("rendering"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[fps]} fps"), TimeElapsedColumn(), TextColumn("ETA"),
-               TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=True) as bar:
-        task = bar.add_task("render", total=job.frames, fps="-")
-        start = time.perf_counter()
-
-        def progress(done: int, total: int) -> None:
-            rate = done / max(time.perf_counter() - start, 1e-9)
-            bar.update(task, completed=done, total=total, fps=f"{rate:.1f}")
-
-        return job.run(progress)
+    """The job, with the frames' progress bar where stderr is a terminal."""
+    with progress_bar("rendering", rate="fps") as progress:
+        return job.run(progress) if progress is not None else job.run()

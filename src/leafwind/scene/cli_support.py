@@ -46,17 +46,16 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
         check_png_path(plot, "--plot")
     scene.check()
     times = scene.times()
-    console = Console(stderr=True, highlight=False)
     if scene.n_leaves * times.size > _PROGRESS_WORK:
-        from rich.progress import Progress
+        from leafwind._progress import progress_bar
 
         blocks = np.array_split(times, max(1, times.size // 16))
         parts = []
-        with Progress(console=console, transient=True) as bar:
-            task = bar.add_task("poses", total=times.size)
+        with progress_bar("poses") as progress:
             for block in blocks:
                 parts.append(scene.poses(block))
-                bar.advance(task, block.size)
+                if progress is not None:
+                    progress(sum(p.times.size for p in parts), times.size)
         arrays = {
             "times": times,
             "world": np.concatenate([p.world for p in parts], 1),
