@@ -105,22 +105,35 @@ class Camera:
 
 def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0,
                  azimuth: float = 25.0, elevation: float = 22.0, margin: float = 1.1) -> Camera:
-    """A camera that sees the box ``bounds`` ``[[min], [max]]`` whole.
+    """A camera that sees the box ``bounds`` ``[[min], [max]]`` whole, and fills the frame.
 
     It looks at the box's centre from ``azimuth`` degrees around +Y (0 = from +Z) and
-    ``elevation`` degrees above the horizon, at the distance where the box's bounding
-    sphere (times ``margin``) fits the narrower field of view.
+    ``elevation`` degrees above the horizon, at the least distance where all eight corners
+    of the box (grown by ``margin`` about its centre) fall inside both the vertical
+    (``fov``) and the horizontal field of view. A bounding sphere would leave a thin twig
+    or a flat canopy small in the frame.
     """
     b = np.asarray(bounds, dtype=np.float64)
     if b.shape != (2, 3) or not np.all(np.isfinite(b)):
         raise RenderError(f"bounds must be a finite (2, 3) array, got shape {b.shape}")
     centre = b.mean(axis=0)
-    radius = max(float(np.linalg.norm(b[1] - b[0])) / 2, 1e-3) * margin
-    half = math.radians(fov) / 2
-    half_narrow = min(half, math.atan(math.tan(half) * aspect))
-    dist = radius / math.sin(half_narrow)
+    half_size = np.maximum((b[1] - b[0]) / 2 * margin, 1e-3)
+    radius = float(np.linalg.norm(half_size))
+    tan_v = math.tan(math.radians(fov) / 2)
+    tan_h = tan_v * aspect
     az, el = math.radians(azimuth), math.radians(elevation)
     d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+    right = np.cross((0.0, 1.0, 0.0), d)
+    right /= np.linalg.norm(right)
+    up = np.cross(d, right)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    corners = signs * half_size  # relative to the centre
+    depth = corners @ d  # towards the eye
+    # A corner at lateral offset x and depth z (towards the eye) is in view when
+    # |x| <= (dist - z) tan(half angle): the least such dist over corners and both axes.
+    dist = float(np.max(np.maximum(np.abs(corners @ right) / tan_h,
+                                   np.abs(corners @ up) / tan_v) + depth))
+    dist = max(dist, 1e-3)
     eye = centre + dist * d
     return Camera(eye=tuple(eye), target=tuple(centre), fov=fov,
                   near=max(dist - 4 * radius, dist * 0.02), far=dist + 400 * radius)
