@@ -81,9 +81,13 @@ def _corr(rig, m):
 
 @pytest.mark.parametrize("sign", [1, -1])
 def test_helix_coupling_correlation(sign):
-    c0 = _corr(*canopy_motion(n=40, a=0.0))
-    c1 = _corr(*canopy_motion(n=40, a=0.5 * sign))
-    c2 = _corr(*canopy_motion(n=40, a=2.0 * sign))
+    # Without gusts: the X and R gust channels are shared by every leaf, so their one
+    # sample correlation (about 0.1 for some seeds, over this short window) would not
+    # average out over the leaves and would hide what is tested, the coupling a.
+    def corr(a):
+        return _corr(*canopy_motion(n=40, a=a, gustiness=0.0))
+
+    c0, c1, c2 = corr(0.0), corr(0.5 * sign), corr(2.0 * sign)
     assert abs(c0) < 0.15
     assert np.sign(c1) == sign and np.sign(c2) == sign
     assert abs(c2) > abs(c1) > abs(c0)

@@ -174,9 +174,73 @@ def test_mpd_compiled_and_numpy_paths_same_bytes(dtype, levels: int, size) -> No
     ts = np.array([2.0 * mpd_offset_std(lv, 0.3) for lv in range(levels + 1)])
     a, b = z.copy(), z.copy()
     assert K.have_jit(), "numba is a dependency: the compiled path must be in use"
-    K.mpd_refine(a, ts, levels, jit=True)
-    K.mpd_refine(b, ts, levels, jit=False)
+    K.mpd_levels(a, ts, jit=True)
+    K.mpd_levels(b, ts, jit=False)
     assert a.tobytes() == b.tobytes()
+    # Whole generation, segmented rows (L > SEGMENT_LEVELS) and chunked batches included.
+    for periodic in (False, True):
+        a, b = np.empty_like(z), np.empty_like(z)
+        K.mpd_generate(a, np.random.default_rng(3), ts, 0.7, periodic, jit=True)
+        K.mpd_generate(b, np.random.default_rng(3), ts, 0.7, periodic, jit=False)
+        assert a.tobytes() == b.tobytes()
+
+
+def _mpd_by_the_book(levels: int, hurst: float, sigma: float, seed: int,
+                     segment_levels: int) -> np.ndarray:
+    """MPD written from the paper's recursion and the documented draw order, one point at
+    a time: an independent reading of what a seed means."""
+    rng = np.random.default_rng(seed)
+    n = 1 << levels
+
+    def refine(x: list[float], z: list[float], first_level: int) -> None:
+        # x: the points of one grid (ends set); z[i] = slot i's normal, level order.
+        m = len(x) - 1
+        step, lv = m, first_level
+        while step > 1:
+            half = step // 2
+            for k, i in enumerate(range(half, m, step)):
+                slot = (m // step) + k  # level order: 2**(l-1) + k on this grid
+                std = mpd_offset_std(lv, hurst, sigma)
+                x[i] = ((z[slot] * (2 * std) + x[i - half]) + x[i + half]) * 0.5
+            step, lv = half, lv + 1
+
+    if levels <= segment_levels:
+        z = list(rng.standard_normal(n + 1))
+        x = [0.0] * (n + 1)
+        x[n] = z[n] * sigma
+        refine(x, z, 1)
+        return np.array(x)
+    seg = 1 << segment_levels
+    k = n // seg
+    zc = [0.0, *rng.standard_normal(k)]
+    coarse = [0.0] * (k + 1)
+    coarse[k] = zc[k] * sigma
+    refine(coarse, zc, 1)
+    x = [0.0] * (n + 1)
+    x[::seg] = coarse
+    for j in range(k):
+        z = [0.0, *rng.standard_normal(seg - 1), 0.0]
+        part = x[j * seg : (j + 1) * seg + 1]
+        refine(part, z, levels - segment_levels + 1)
+        x[j * seg : (j + 1) * seg + 1] = part
+    return np.array(x)
+
+
+@pytest.mark.parametrize("levels", [1, 3, 6, 9])
+def test_mpd_follows_the_documented_draw_order(levels: int, monkeypatch) -> None:
+    from leafwind.noise import _kernels as K
+
+    for jit in (False, True):
+        monkeypatch.setattr(K, "_use_jit", lambda size, j, jit=jit: jit and K.have_jit())
+        got = fbm(levels, hurst=0.3, sigma=1.7, rng=11, method="mpd")
+        want = _mpd_by_the_book(levels, 0.3, 1.7, 11, K.SEGMENT_LEVELS)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
+        # Long rows: a small segment size exercises the coarse grid + segments order.
+        monkeypatch.setattr(K, "SEGMENT_LEVELS", 3)
+        got = fbm(levels, hurst=0.3, sigma=1.7, rng=11, method="mpd")
+        want = _mpd_by_the_book(levels, 0.3, 1.7, 11, 3)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
+        monkeypatch.undo()
 
 
 def test_out_parameter() -> None:

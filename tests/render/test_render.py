@@ -16,6 +16,9 @@ SIZE = (160, 120)
 TIMES = (0.0, 2.5, 7.0)
 # Mean absolute difference allowed (0-255): drivers round differently, not by much.
 TOLERANCE = 2.0
+# ... and the share of pixels allowed to differ visibly (sum over RGB > 24): a leaf that
+# moved changes a few percent of the frame while the mean stays small.
+MOVED_SHARE = 0.005
 
 
 @pytest.fixture(scope="module")
@@ -54,13 +57,15 @@ def test_golden(cpu, regen, tmp_path, t):
         pytest.skip(f"wrote {path}")
     ref = np.asarray(Image.open(path).convert("RGB")).astype(int)
     diff = np.abs(img.astype(int) - ref)
-    if diff.mean() > TOLERANCE:
+    moved = float((diff.sum(-1) > 24).mean())
+    if diff.mean() > TOLERANCE or moved > MOVED_SHARE:
         out = Path("tests-output") / f"diff_{path.stem}.png"
         out.parent.mkdir(exist_ok=True)
         Image.fromarray(np.clip(diff * 4, 0, 255).astype(np.uint8)).save(out)
         Image.fromarray(img).save(out.with_name(f"got_{path.stem}.png"))
-        pytest.fail(f"{path.name}: mean difference {diff.mean():.2f} > {TOLERANCE}; "
-                    f"diff image in {out}")
+        pytest.fail(f"{path.name}: mean difference {diff.mean():.2f} (allowed {TOLERANCE}), "
+                    f"{100 * moved:.2f} % of pixels differ visibly (allowed "
+                    f"{100 * MOVED_SHARE:.1f} %); diff image in {out}")
 
 
 def test_gpu_matches_cpu_image(cpu, gpu):

@@ -50,9 +50,10 @@ def test_probe_window_follows_values_and_reads_in_blocks(canopy):
         w = probe.window(t)
         steps += 1
         assert w.shape == (3, 200) and w.dtype == np.float32
-        # Linear between samples 25 ms apart: close to the exact reads of values().
+        # Linear between samples 25 ms apart: close to the exact reads of values() (the
+        # plot spans [-1, 1]; 0.05 is 1/40 of its height), its head included.
         np.testing.assert_allclose(w, _exact(probe, t), atol=0.05)
-        np.testing.assert_allclose(w[:, -1], probe.values(t)[:, -1], atol=0.02)
+        np.testing.assert_allclose(w[:, -1], probe.values(t)[:, -1], atol=0.05)
     # 4 s of play at 60 fps: a handful of block reads, not one per frame; the jump back
     # and the jump ahead each read the window afresh.
     assert len(reads) <= 8 and steps == 275

@@ -15,7 +15,7 @@ import numpy as np
 
 from leafwind._rng import RngLike, as_generator
 from leafwind.noise import _params as P
-from leafwind.noise._kernels import mpd_refine
+from leafwind.noise._kernels import mpd_generate
 
 __all__ = ["fbm", "mpd_offset_std"]
 
@@ -55,9 +55,12 @@ def fbm(
             in the paper: X(0) = 0, X(1) ~ N(0, σ²), and every segment at level n gets its
             own independent Gaussian offset with variance
             ``(1/2^n)^(2H) · (1 − 2^(2H−2)) · σ²`` (eq. 8). Cost: O(N) and one Gaussian
-            per sample, drawn straight into the output, then one cache-blocked refinement
-            pass (compiled with numba where available; the numpy fallback gives the same
-            bytes): about 1.2× the cost of drawing the Gaussians alone. Not exact for
+            per sample, drawn straight into the output a cache-sized segment at a time
+            and refined there in level order while still in cache (compiled with numba
+            where available; the numpy fallback gives the same bytes; the draw order,
+            which fixes what a seed gives, is documented in
+            ``leafwind.noise._kernels.mpd_generate``): about 1.1× the cost of drawing
+            the Gaussians alone in float64, 1.06× in float32. Not exact for
             H ≠ 1/2: its increments are not stationary, so it shows creases at coarse
             dyadic points; the ratio of lag-2 increment variances at odd vs even
             positions is about 1.42 at H = 0.2, where exact fBm gives 1.
@@ -168,16 +171,10 @@ def _mpd(
     n = 1 << n_levels
     if x is None:
         x = np.empty((batch, n + 1), dtype=dt)
-    # One contiguous draw fills every slot with N(0, 1); each level then scales its own
-    # slots in place, so no second buffer is ever streamed through memory.
-    gen.standard_normal(out=x.reshape(-1), dtype=dt)
-    x[:, 0] = 0
-    if periodic:
-        x[:, n] = 0
-    else:
-        x[:, n] *= dt.type(sigma)
     twice_std = np.array([2.0 * mpd_offset_std(lv, h, sigma) for lv in range(n_levels + 1)])
-    mpd_refine(x, twice_std, n_levels)
+    # Each slot's normal is drawn straight into the output just before its refinement
+    # (segment by segment), so no second buffer is streamed through memory.
+    mpd_generate(x, gen, twice_std, sigma, periodic)
     return x
 
 
