@@ -195,7 +195,7 @@ def _leaf_variation(g: np.random.Generator, n: int, var: float,
 
 
 def canopy(n_leaves: int, *, rng: RngLike = 0, height: float = 3.0, pairs: int = 3,
-           variation: float = 0.3) -> Layout:
+           variation: float = 0.3, branches: int | None = None) -> Layout:
     """A procedural tree: trunk → main branches → twigs with opposite leaf pairs.
 
     Parameters
@@ -210,21 +210,29 @@ def canopy(n_leaves: int, *, rng: RngLike = 0, height: float = 3.0, pairs: int =
         Leaf pairs per twig.
     variation : float
         Per-leaf spread of size and angles, 0-1.
+    branches : int, optional
+        Main branches on the trunk, 1-1000 (``n_main``). Default None: about the square
+        root of the twig count, at most 48, so the tree grows with ``n_leaves``. Fixing it
+        keeps the structure (and the branches posed per frame) the same across leaf counts;
+        with more branches than twigs some main branches carry none.
 
     Returns
     -------
     Layout
-        ``1 + n_main + n_twigs`` branches, ``n_leaves`` leaves. Built with array operations
-        only (10^6 leaves take about a second).
+        ``1 + n_main + n_twigs`` branches (``n_twigs = ceil(n_leaves / (2·pairs))``),
+        ``n_leaves`` leaves. Built with array operations only (10^6 leaves take about a
+        second).
     """
     n = check_int("n_leaves", n_leaves, lo=1, hi=10_000_000, error=MotionError)
     h = check_real("height", height, lo=0.0, lo_open=True, error=MotionError)
     pairs = check_int("pairs", pairs, lo=1, hi=100, error=MotionError)
     var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
+    if branches is not None:
+        branches = check_int("branches", branches, lo=1, hi=1000, error=MotionError)
     g = as_generator(rng)
     per_twig = 2 * pairs
     n_twigs = -(-n // per_twig)
-    n_main = int(np.clip(round(math.sqrt(n_twigs)), 1, 48))
+    n_main = int(np.clip(round(math.sqrt(n_twigs)), 1, 48)) if branches is None else branches
 
     trunk = mat_frame(np.zeros(3), UP)[None]
     # Main branches: from 35-95 % up the trunk, any azimuth, 25-65° above horizontal.

@@ -106,6 +106,7 @@ class LayoutConfig(_Model):
     twig_thickness: Float = Field(default=0.003, gt=0, le=1)
     height: Float = Field(default=3.0, gt=0, le=100)
     variation: Float = Field(default=0.2, ge=0, le=1)
+    branches: Int | None = Field(default=None, ge=1, le=1000)
 
 
 class WindConfig(_Model):

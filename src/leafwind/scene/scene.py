@@ -138,7 +138,8 @@ class Scene:
         if c.kind == "twig":
             return twig(pairs=c.pairs, length=c.twig_length, thickness=c.twig_thickness,
                         variation=c.variation, rng=seed)
-        return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs, variation=c.variation)
+        return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs, variation=c.variation,
+                      branches=c.branches)
 
     @cached_property
     def rig(self) -> Rig:
