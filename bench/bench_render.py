@@ -9,40 +9,94 @@ from pathlib import Path
 
 import numpy as np
 
+SIZES = (1_000, 10_000, 100_000)
+# Main branches of the "same tree" series: the automatic rule's cap, so every size poses
+# the 49 structural branches that 100k leaves get anyway and only the leaf count varies.
+SAME_TREE_BRANCHES = 48
 
-def _scene(n: int):
+
+def _scene(n: int, branches: int | None = None):
     from leafwind.scene import Scene
 
     sc = Scene.default()
-    return sc if n == 1 else sc.with_(layout={"kind": "canopy", "count": n})
+    if n == 1:
+        return sc
+    layout: dict = {"kind": "canopy", "count": n}
+    if branches is not None:
+        layout["branches"] = branches
+    return sc.with_(layout=layout)
 
 
-def _cpu_per_frame(r, frames: int) -> float:
-    """CPU seconds this thread spends per frame on the motion side (the per-frame update:
-    structural branch poses, uniforms, uploads), median over ``frames``; llvmpipe's own
-    rasterising threads and the GPU work are excluded (thread time, and the frame is
-    finished outside the timed part)."""
-    r.render(0.0)
-    per = []
-    for i in range(frames):
-        a = time.thread_time()
-        r._update(i / 30)
-        per.append(time.thread_time() - a)
-        r.render_to_fbo(i / 30)
-        r.ctx.finish()
-    return float(np.median(per))
+def _interleaved_updates(renderers: list, rounds: int, *, after_frame: bool = False) -> list[float]:
+    """Median thread seconds of ``Renderer._update`` (the per-frame CPU work with GPU motion:
+    structural branch poses, the branch texture and buffer writes) for each renderer.
+
+    The renderers take turns, one call each per round, the first of each round rotating,
+    so the machine's drift (shared cores, frequency, another process) falls on every
+    renderer alike; medians per renderer. Thread time: llvmpipe's rasterising threads are
+    not counted. With ``after_frame`` each timed update follows a finished frame of its own
+    renderer (rendered and waited for outside the timed part), so the texture write waits
+    for llvmpipe's texture sync, a cost of software rendering (asynchronous on a GPU).
+    """
+    for r in renderers:  # warm-up: kernels compiled, buffers touched
+        r._update(0.0)
+        if after_frame:
+            r.render(0.0)
+    per: list[list[float]] = [[] for _ in renderers]
+    k = len(renderers)
+    for i in range(rounds):
+        t = (i + 1) / 30
+        for j in range(k):
+            idx = (i + j) % k
+            r = renderers[idx]
+            if after_frame:
+                r.render_to_fbo(t)
+                r.ctx.finish()
+            a = time.thread_time()
+            r._update(t)
+            per[idx].append(time.thread_time() - a)
+    return [float(np.median(p)) for p in per]
 
 
-def _update_isolated(r, calls: int = 400) -> float:
-    """Thread seconds of the per-frame update alone (median): leafwind's own CPU work for a
-    frame with GPU motion, without the software rasteriser's synchronisation that a texture
-    write after a finished frame costs on llvmpipe (asynchronous on a hardware GPU)."""
-    per = []
-    for i in range(calls):
-        a = time.thread_time()
-        r._update(i / 30)
-        per.append(time.thread_time() - a)
-    return float(np.median(per))
+def _cpu_rows(ctx, size: tuple[int, int], quick: bool) -> list[dict]:
+    """Per-frame CPU time with GPU motion at 1k, 10k, 100k leaves, two trees:
+
+    - ``same_tree``: canopy with ``branches=48``, 49 structural branches at every size, so
+      the ratio to 1k measures what the leaf count alone costs (the target's figure);
+    - ``default_canopy``: the automatic branch count (14, 42, 49 structural branches), whose
+      ratio also carries the extra branches.
+
+    All six renderers are built first and updated round-robin in one loop.
+    """
+    from leafwind.render import Renderer
+
+    trees = {"same_tree": SAME_TREE_BRANCHES, "default_canopy": None}
+    built = [(tree, n, Renderer(_scene(n, b), size=size, samples=0, shadow_size=1024, ctx=ctx))
+             for tree, b in trees.items() for n in SIZES]
+    rs = [r for _, _, r in built]
+    iso = _interleaved_updates(rs, 100 if quick else 600)
+    # After a finished frame: the same tree only (each round renders every size once).
+    same = [i for i, (tree, _, _) in enumerate(built) if tree == "same_tree"]
+    after = dict(zip(same, _interleaved_updates([rs[i] for i in same], 9 if quick else 41,
+                                                after_frame=True), strict=True))
+    rows: list[dict] = []
+    for i, (tree, n, r) in enumerate(built):
+        base = next(j for j, (t2, n2, _) in enumerate(built) if t2 == tree and n2 == SIZES[0])
+        row = {"bench": "cpu_per_frame_gpu_motion", "tree": tree, "leaves": n,
+               "structural_branches": int((r._struct_pos >= 0).sum()),
+               "update_us_isolated": 1e6 * iso[i], "ratio_vs_1k": iso[i] / iso[base]}
+        if i in after:
+            row["update_ms_after_frame"] = 1e3 * after[i]
+            row["after_frame_ratio_vs_1k"] = after[i] / after[base]
+        row.update(lod_leaves=r.stats.lod_leaves, triangles=r.triangles_per_frame)
+        rows.append(row)
+    # What one structural branch costs: the same 1k leaves on 49 vs 14 structural branches.
+    (a, na), (b, nb) = ((iso[i], rows[i]["structural_branches"]) for i, (tree, n, _)
+                        in enumerate(built) if n == SIZES[0])
+    per_branch = (a - b) / (na - nb)
+    rows.append({"bench": "update_per_branch", "leaves": SIZES[0],
+                 "ns_per_branch": 1e9 * per_branch, "fixed_us": 1e6 * (b - nb * per_branch)})
+    return rows
 
 
 def _fps_pair(r, frames: int) -> tuple[float, float]:
@@ -66,20 +120,9 @@ def run(quick: bool = False) -> list[dict]:
     from leafwind.render.job import render_video
 
     ctx = create_context()
-    rows: list[dict] = []
     frames = 9 if quick else 41
     size = (320, 180)
-    base = None
-    for n in (1_000, 10_000, 100_000):
-        r = Renderer(_scene(n), size=size, samples=0, shadow_size=1024, ctx=ctx)
-        cpu = _cpu_per_frame(r, frames)
-        iso = _update_isolated(r)
-        base = (cpu, iso) if base is None else base
-        rows.append({"bench": "cpu_per_frame_gpu_motion", "leaves": n,
-                     "structural_branches": int((r._struct_pos >= 0).sum()),
-                     "cpu_ms": 1e3 * cpu, "ratio_vs_1k": cpu / base[0],
-                     "update_us_isolated": 1e6 * iso, "isolated_ratio_vs_1k": iso / base[1],
-                     "lod_leaves": r.stats.lod_leaves, "triangles": r.triangles_per_frame})
+    rows = _cpu_rows(ctx, size, quick)
     r = Renderer(_scene(10_000), size=size, samples=0, shadow_size=1024, ctx=ctx)
     anim, stat = _fps_pair(r, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
