@@ -26,10 +26,10 @@ __all__ = ["SEGMENT_LEVELS", "have_jit", "mpd_generate", "mpd_levels", "mpd_leve
 
 #: Rows longer than 2**SEGMENT_LEVELS intervals are made one segment of that many
 #: intervals at a time, so that a segment's normals are consumed while the generator's
-#: writes are still in cache (256 KiB in float32, 512 KiB in float64): first the coarse
+#: writes are still in cache (128 KiB in float32, 256 KiB in float64): first the coarse
 #: points (an MPD of L - SEGMENT_LEVELS levels over every 2**SEGMENT_LEVELS-th point),
 #: then each segment's interior. Part of what a seed means, like the draw order.
-SEGMENT_LEVELS = 16
+SEGMENT_LEVELS = 15
 #: Normals drawn (and consumed) per chunk for batches of short rows; chunks are whole
 #: rows, so the stream is the same as one draw of the whole batch.
 _CHUNK_SAMPLES = 1 << 16
