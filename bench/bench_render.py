@@ -99,18 +99,34 @@ def _cpu_rows(ctx, size: tuple[int, int], quick: bool) -> list[dict]:
     return rows
 
 
-def _fps_pair(r, frames: int) -> tuple[float, float]:
+def _fps_pair(anim_r, static_r, frames: int) -> tuple[float, float]:
     """Frames per second animated and static, interleaved frame by frame (medians), so
-    the machine's drift affects both alike."""
-    r.render(0.0)
+    the machine's drift affects both alike.
+
+    Animated: the GPU-motion renderer at a new time each frame (the per-frame update,
+    the noise evaluated in the vertex shader). Static: the same leaves in the same pose
+    (the CPU path's world matrices for that time, uploaded before the clock starts),
+    drawn by the plain instanced program with no update and no noise: a scene with no
+    motion at all. Both draw the same frame, so the ratio is the cost of the motion.
+    """
     anim, stat = [], []
-    for i in range(frames):
+    update = static_r._update
+    for i in range(frames + 1):
+        t = (i + 1) / 30
         a = time.perf_counter()
-        r.render((i + 1) / 30)
-        anim.append(time.perf_counter() - a)
-        a = time.perf_counter()
-        r.render(0.0)
-        stat.append(time.perf_counter() - a)
+        anim_r.render(t)
+        da = time.perf_counter() - a
+        update(t)  # pose the static scene (not timed)
+        static_r._update = lambda _t: None
+        try:
+            a = time.perf_counter()
+            static_r.render(t)
+            ds = time.perf_counter() - a
+        finally:
+            static_r._update = update
+        if i:  # the first pair warms both up
+            anim.append(da)
+            stat.append(ds)
     return 1.0 / float(np.median(anim)), 1.0 / float(np.median(stat))
 
 
@@ -123,8 +139,10 @@ def run(quick: bool = False) -> list[dict]:
     frames = 9 if quick else 41
     size = (320, 180)
     rows = _cpu_rows(ctx, size, quick)
-    r = Renderer(_scene(10_000), size=size, samples=0, shadow_size=1024, ctx=ctx)
-    anim, stat = _fps_pair(r, frames)
+    sc = _scene(10_000)
+    r = Renderer(sc, size=size, samples=0, shadow_size=1024, ctx=ctx)
+    rs = Renderer(sc, size=size, samples=0, shadow_size=1024, ctx=ctx, motion="cpu")
+    anim, stat = _fps_pair(r, rs, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
                  "fps_static": stat, "ratio": anim / stat})
     # The job: wall time vs render-only and encode-only, 1280x720 default scene. Like for

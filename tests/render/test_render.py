@@ -120,11 +120,28 @@ def test_gpu_poses_match_cpu(gl, scene, layout):
     r = Renderer(sc, size=(32, 32), motion="gpu", ctx=gl, samples=0, shadow_size=256)
     assert r.motion == "gpu"
     s = np.asarray(sc.leaf_scale)
+    from leafwind.motion import mat_petiole_straight
+
     for t in (0.0, 3.3, 9.97):
         got = r.gpu_lamina_matrices(t)
-        ref = sc.rig.poses(np.array([t])).world[:, 0].copy()
+        p = sc.rig.poses(np.array([t]))
+        ref = p.world[:, 0].copy()
         ref[:, :3, :3] *= s[:, None, None]
         assert np.abs(got - ref).max() < 1e-4
+        # The petioles and the twigs the pose pass writes for the draws, too.
+        m = r.gpu_matrices(t)
+        sm = np.zeros((len(s), 4, 4))
+        sm[:, 0, 0] = sm[:, 1, 1] = sm[:, 2, 2] = s
+        sm[:, 3, 3] = 1.0
+        local = p.local[:, 0].copy()
+        local[:, :3, 3] /= s[:, None]
+        pet = p.base[:, 0] @ mat_petiole_straight(local, sc.leaf_spec.petiole_length) @ sm
+        drawn = ~np.isnan(m["petiole"][:, 0, 0])  # near leaves (all of the single leaf;
+        assert drawn.any() == (layout is None)     # none of the canopy's at 32 x 32)
+        assert np.abs(m["petiole"][drawn] - pet[drawn]).max(initial=0.0) < 1e-4
+        twig = ~np.isnan(m["branch"][:, 0, 0])
+        assert twig.any()
+        assert np.abs(m["branch"][twig] - p.branch[twig, 0]).max() < 1e-4
 
 
 def test_lod_uses_cheap_lamina_far_away(gl, scene):

@@ -248,11 +248,9 @@ class Renderer:
         # --- LOD split (static: the camera does not move during a render)
         self._lod_split(float(lod_pixels))
         # --- programs
-        kinds = ("leaf", "twig", "static") if self.motion == "gpu" else ("static",)
-        self._progs: dict[tuple[str, bool], Any] = {}
-        for kind in kinds:
-            for shadow in (False, True):
-                self._progs[(kind, shadow)] = self._program(kind, shadow)
+        self._progs: dict[tuple[str, bool], Any] = {
+            ("static", shadow): self._program(shadow) for shadow in (False, True)}
+        self._pose_progs: dict[str, Any] = {}
         self._sky = ctx.program(vertex_shader=S.defines() + S.SKY_VERTEX,
                                 fragment_shader=S.defines() + S.SKY_FRAGMENT)
         self._sky_vao = ctx.vertex_array(self._sky, [])
@@ -355,19 +353,28 @@ class Renderer:
         self.stats.full_leaves = int(full.sum())
         self.stats.lod_leaves = int(n - full.sum())
 
-    def _program(self, kind: str, shadow: bool) -> Any:
-        names = {"leaf": ["PART_LEAF"], "twig": ["PART_TWIG"], "static": ["PART_STATIC"]}[kind]
-        if kind != "static":
-            names.append("GPU_MOTION")
-        if shadow:
-            names.append("SHADOW")
-        motion = S.MOTION_GLSL if "GPU_MOTION" in names else ""
-        vs = S.defines(*names) + motion + S.VERTEX
+    def _program(self, shadow: bool) -> Any:
+        vs = S.defines(*(["SHADOW"] if shadow else [])) + S.VERTEX
         fs = S.defines() + (S.SHADOW_FRAGMENT if shadow else S.FRAGMENT)
         try:
             return self.ctx.program(vertex_shader=vs, fragment_shader=fs)
         except Exception as exc:  # the driver's compile log
-            raise RenderError(f"shader compile failed ({kind}): {exc}") from None
+            raise RenderError(f"shader compile failed ({'shadow' if shadow else 'main'}): "
+                              f"{exc}") from None
+
+    def _pose_program(self, part: str) -> Any:
+        """The pose pass of ``part`` (``"leaf"`` or ``"twig"``), compiled once."""
+        if part not in self._pose_progs:
+            out = [f"tf_c{i}" for i in range(4)]
+            if part == "leaf":
+                out += [f"tf_p{i}" for i in range(4)]
+            vs = S.defines("PART_LEAF" if part == "leaf" else "PART_TWIG") + S.MOTION_GLSL + \
+                S.POSE_VERTEX
+            try:
+                self._pose_progs[part] = self.ctx.program(vertex_shader=vs, varyings=out)
+            except Exception as exc:  # the driver's compile log
+                raise RenderError(f"shader compile failed (pose pass, {part}): {exc}") from None
+        return self._pose_progs[part]
 
     # ---------------------------------------------------------------- instances
     def _setup_instances(self) -> None:
@@ -380,6 +387,8 @@ class Renderer:
         self._vaos: list[tuple[str, Any, Any, int, str]] = []  # (part, vao, prog, n, mesh)
         self._dyn: dict[str, Any] = {}
         self._inst_bufs: list[Any] = []
+        self._pose_passes: list[tuple[Any, Any, Any, int]] = []  # (prog, vao, out, n)
+        self._pose_out: dict[str, Any] = {}
         if self.motion == "cpu":
             self._setup_cpu(size)
         else:
@@ -544,26 +553,48 @@ class Renderer:
                            .tobytes())
         self._dyn["struct"] = ctx.buffer(reserve=ns * 64)
         self._struct_idx = struct
-        nf, nl = self._full_idx.size, self._lod_idx.size
+        nf, nl, nt = self._full_idx.size, self._lod_idx.size, tw_idx.size
+        self._twig_idx = tw_idx
+        # The pose pass: one point per leaf / twig, its matrices captured by transform
+        # feedback (lamina then petiole, 128 bytes a leaf; 64 bytes a twig) into the
+        # buffers the draws read as i_model.
+        # The parameters are per-vertex here (one point per leaf, not one instance per
+        # leaf): a software rasteriser shades vertices in SIMD batches but instances one
+        # by one (10x slower on llvmpipe).
+        p_leaf, p_twig = self._pose_program("leaf"), self._pose_program("twig")
+        for key, cnt in (("full", nf), ("lod", nl)):
+            if cnt:
+                out = self._pose_out[key] = ctx.buffer(reserve=cnt * 128)
+                vao = ctx.vertex_array(p_leaf, [(bufs[key], fmt, *leaf_attrs)],
+                                       skip_errors=True)
+                self._pose_passes.append((p_leaf, vao, out, cnt))
+                self._inst_bufs += [bufs[key], out]
+        if nt:
+            out = self._pose_out["twig"] = ctx.buffer(reserve=nt * 64)
+            vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6), "i_tr0",
+                                             "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
+                                   skip_errors=True)
+            self._pose_passes.append((p_twig, vao, out, nt))
+            self._inst_bufs += [twig_buf, out]
+        zeros = lambda k: ctx.buffer(np.zeros((max(k, 1), 4), np.float32).tobytes())  # noqa: E731
+        zf, zl = zeros(nf), zeros(nl)
+        tsize_buf = ctx.buffer(np.ascontiguousarray(size[tw_idx] if nt else size[:1]).tobytes())
         for shadow in (False, True):
             tag = "shadow" if shadow else "main"
-            p_leaf = self._progs[("leaf", shadow)]
-            for part, mesh, key, cnt in (("lamina", "lamina", "full", nf),
-                                          ("lamina", "lod", "lod", nl),
-                                          ("petiole", "petiole", "full", nf)):
+            prog = self._progs[("static", shadow)]
+            parts = [("lamina", "lamina", "full", "16f 64x", zf, nf),
+                     ("lamina", "lod", "lod", "16f 64x", zl, nl),
+                     ("petiole", "petiole", "full", "64x 16f", zf, nf),
+                     ("bark", "tube", "twig", "16f", tsize_buf, nt)]
+            for part, mesh, key, mfmt, sz, cnt in parts:
                 if cnt:
-                    vao = self._vao(p_leaf, mesh, [(bufs[key], fmt, leaf_attrs)])
-                    self._vaos.append((part, vao, p_leaf, cnt, tag))
-            p_twig = self._progs[("twig", shadow)]
-            vao = self._vao(p_twig, "tube", [(twig_buf, " ".join(["4f"] * 6),
-                                              ["i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff",
-                                               "i_size"])])
-            self._vaos.append(("bark", vao, p_twig, tw_idx.size, tag))
+                    vao = self._vao(prog, mesh, [(self._pose_out[key], mfmt, ["i_model"]),
+                                                 (sz, "4f", ["i_size"])])
+                    self._vaos.append((part, vao, prog, cnt, tag))
             if struct.size:
-                p_st = self._progs[("static", shadow)]
-                vao = self._vao(p_st, "tube", [(self._dyn["struct"], "16f", ["i_model"]),
+                vao = self._vao(prog, "tube", [(self._dyn["struct"], "16f", ["i_model"]),
                                                (ssize, "4f", ["i_size"])])
-                self._vaos.append(("bark", vao, p_st, struct.size, tag))
+                self._vaos.append(("bark", vao, prog, struct.size, tag))
 
     # ---------------------------------------------------------------- per frame
     def _update(self, t: float) -> None:
@@ -590,6 +621,18 @@ class Renderer:
                 cols = _mat_cols(self._struct_poses.at(t))
                 self._struct_tex.write(cols.tobytes())
                 self._dyn["struct"].write(cols.tobytes())
+
+    def _pose_pass(self, t: float) -> None:
+        """GPU motion: every leaf's and twig's matrices at ``t``, by transform feedback
+        (the textures must be bound). Constant CPU work: one call per pass."""
+        if not self._pose_passes:
+            return
+        self._fbo.use()  # EGL without a surface has no default framebuffer to bind
+        mgl = self._mgl()
+        eye = np.eye(4)
+        for prog, vao, out, n in self._pose_passes:
+            self._set_common(prog, eye, eye, t)
+            vao.transform(out, mode=mgl.POINTS, vertices=n)
 
     def _light_vp(self) -> NDArray:
         lo, hi = self.bounds
@@ -664,7 +707,6 @@ class Renderer:
                 continue
             self._set_common(prog, vp, light_vp, t)
             _u(prog, "u_part", {"lamina": 0, "petiole": 1, "bark": 2}[part])
-            _u(prog, "u_is_petiole", int(part == "petiole"))
             _u(prog, "u_color", colours.get(part, (0.0, 0.0, 0.0)))
             vao.render(self._mgl().TRIANGLES, instances=n)
 
@@ -682,6 +724,8 @@ class Renderer:
         ctx.enable(mgl.DEPTH_TEST)
         ctx.disable(mgl.CULL_FACE)
         self._bind()
+        if self.motion == "gpu":
+            self._pose_pass(float(t))
         if self.shadows:
             self._shadow_fbo.use()
             self._shadow_fbo.clear(depth=1.0)
@@ -740,10 +784,6 @@ class Renderer:
         self.bounds = scene_bounds(scene)
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         self._choose_motion()
-        for kind in (("leaf", "twig", "static") if self.motion == "gpu" else ("static",)):
-            for shadow in (False, True):
-                if (kind, shadow) not in self._progs:
-                    self._progs[(kind, shadow)] = self._program(kind, shadow)
         self._lod_split(self._lod_pixels)
         self._setup_instances()
         new_shape = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
@@ -762,11 +802,14 @@ class Renderer:
         seen: set[int] = set()
         for _, vao, *_ in getattr(self, "_vaos", ()):
             vao.release()
+        for _, vao, *_ in getattr(self, "_pose_passes", ()):
+            vao.release()
         for buf in [*getattr(self, "_dyn", {}).values(), *getattr(self, "_inst_bufs", ())]:
             if buf is not None and id(buf) not in seen:
                 seen.add(id(buf))
                 buf.release()
         self._vaos, self._dyn, self._inst_bufs = [], {}, []
+        self._pose_passes, self._pose_out = [], {}
         if getattr(self, "_struct_tex", None) is not None:
             self._struct_tex.release()
             self._struct_tex = None
@@ -819,32 +862,35 @@ class Renderer:
                           f"got {viewport[2:]}")
 
     # ------------------------------------------------------------- parity check
-    def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:
-        """The lamina world matrices the vertex shader computes at ``t``, read back by
-        transform feedback: ``(L, 4, 4)`` in leaf order (``world · diag(s, s, s, 1)``)."""
+    def gpu_matrices(self, t: float) -> dict[str, NDArray[np.float64]]:
+        """The world matrices the pose pass computes at ``t``, read back from the very
+        buffers the draws read: ``"lamina"`` ``(L, 4, 4)`` in leaf order (``world ·
+        diag(s, s, s, 1)``), ``"petiole"`` ``(L, 4, 4)`` (NaN for far leaves, which are
+        drawn without one) and ``"branch"`` ``(B, 4, 4)`` (the leaf-bearing twigs'; NaN
+        for the structural branches, which the CPU poses)."""
         if self.motion != "gpu":
-            raise RenderError("gpu_lamina_matrices needs motion='gpu'")
+            raise RenderError("gpu_matrices needs motion='gpu'")
         self._update(float(t))
-        vs = S.defines("PART_LEAF", "GPU_MOTION", "TRANSFORM_FEEDBACK") + S.MOTION_GLSL + S.VERTEX
-        prog = self.ctx.program(vertex_shader=vs,
-                                varyings=["tf_c0", "tf_c1", "tf_c2", "tf_c3"])
-        one = self.ctx.buffer(np.zeros((1, 8), np.float32).tobytes())
-        params = self.ctx.buffer(self._leaf_params.tobytes())
-        attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
-                 "i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff"]
-        vao = self.ctx.vertex_array(prog, [(one, "3f 3f 2f", "in_pos", "in_normal", "in_uv"),
-                                           (params, " ".join(["4f"] * 12) + " /i", *attrs)],
-                                    skip_errors=True)
-        out = self.ctx.buffer(reserve=self.n_leaves * 64)
-        self._set_common(prog, np.eye(4), np.eye(4), t)
-        _u(prog, "u_is_petiole", 0)
         self._bind()
-        self._fbo.use()  # EGL without a surface has no default framebuffer to bind
-        vao.transform(out, mode=self._mgl().POINTS, vertices=1, instances=self.n_leaves)
-        cols = np.frombuffer(out.read(), dtype=np.float32).reshape(self.n_leaves, 4, 4)
-        for obj in (vao, out, params, one, prog):
-            obj.release()
-        return cols.transpose(0, 2, 1).astype(np.float64)
+        self._pose_pass(float(t))
+        lam = np.empty((self.n_leaves, 4, 4))
+        pet = np.full((self.n_leaves, 4, 4), np.nan)
+        for key, idx in (("full", self._full_idx), ("lod", self._lod_idx)):
+            if idx.size:
+                rec = np.frombuffer(self._pose_out[key].read(), dtype=np.float32)
+                cols = rec.reshape(idx.size, 2, 4, 4).transpose(0, 1, 3, 2)
+                lam[idx] = cols[:, 0]
+                if key == "full":
+                    pet[idx] = cols[:, 1]
+        branch = np.full((len(self.rig.branches), 4, 4), np.nan)
+        if "twig" in self._pose_out:
+            rec = np.frombuffer(self._pose_out["twig"].read(), dtype=np.float32)
+            branch[self._twig_idx] = rec.reshape(-1, 4, 4).transpose(0, 2, 1)
+        return {"lamina": lam, "petiole": pet, "branch": branch}
+
+    def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:
+        """``gpu_matrices(t)["lamina"]``."""
+        return self.gpu_matrices(t)["lamina"]
 
     def release(self) -> None:
         """Free the GL objects (and the context, if this renderer made it)."""

@@ -1,16 +1,21 @@
-"""GLSL sources. One vertex shader, specialised by ``#define`` s:
+"""GLSL sources.
 
-- ``PART_LEAF`` (lamina and petiole, per-leaf instances), ``PART_TWIG`` (leaf-bearing
-  branches, per-branch instances), ``PART_STATIC`` (a CPU matrix per instance);
-- ``GPU_MOTION``: the leaf's motion (eqs. 9-13) and its twig's sway evaluated here from
-  the noise tables, with the same monotone cubic interpolation as
-  :func:`leafwind.noise.loop_interp`; otherwise the CPU's matrices come per instance;
-- ``SHADOW``: depth from the sun only.
+- ``VERTEX``: every draw. Instanced meshes with a world matrix per instance (``i_model``)
+  and, for tubes, a size; ``SHADOW`` renders depth from the sun only. The matrices come
+  from the CPU (``motion="cpu"``: the motion module's poses, uploaded each frame) or from
+  the pose pass.
+- ``POSE_VERTEX`` (after ``MOTION_GLSL``): GPU motion. One vertex per leaf (``PART_LEAF``:
+  eqs. 9-13 and its twig's sway, lamina and petiole matrices) or per leaf-bearing twig
+  (``PART_TWIG``), evaluated from the noise tables with the same monotone cubic
+  interpolation as :func:`leafwind.noise.loop_interp`, captured by transform feedback
+  once per frame. The draws then cost what a static scene costs: the motion is evaluated
+  once per instance, not once per vertex in every pass.
 """
 
 from __future__ import annotations
 
-__all__ = ["FRAGMENT", "SHADOW_FRAGMENT", "SKY_FRAGMENT", "SKY_VERTEX", "VERTEX", "defines"]
+__all__ = ["FRAGMENT", "MOTION_GLSL", "POSE_VERTEX", "SHADOW_FRAGMENT", "SKY_FRAGMENT",
+           "SKY_VERTEX", "VERTEX", "defines"]
 
 MOTION_GLSL = """
 uniform sampler2D u_noise;   // RG32F: (value, Fritsch-Carlson slope); row = channel
@@ -95,11 +100,10 @@ mat4 twig_pose(float parent, vec4 r0, vec4 r1, vec4 r2, vec4 tw, vec4 toff) {
 }
 """
 
-VERTEX = """
-in vec3 in_pos;
-in vec3 in_normal;
-in vec2 in_uv;
-#if defined(GPU_MOTION) && defined(PART_LEAF)
+POSE_VERTEX = """
+// The pose pass: one vertex per instance (leaf or twig), rasteriser off; the matrices
+// are captured by transform feedback into the buffers the draws read as i_model.
+#ifdef PART_LEAF
 in vec4 i_att0; in vec4 i_att1; in vec4 i_att2;   // attachment rows (twig frame)
 in vec4 i_amp;     // wx, wy, wr, a
 in vec4 i_disp;    // dx, dy, scale, parent of the twig (-1: world)
@@ -108,34 +112,18 @@ in vec4 i_off;     // time offsets x, y, r; gust delay
 in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;     // twig rest rows (parent frame)
 in vec4 i_tw;      // twig sway amplitude x, y; channel rows x, y
 in vec4 i_toff;    // twig offsets x, y; gust delays x, y
-#elif defined(GPU_MOTION) && defined(PART_TWIG)
+out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // lamina
+out vec4 tf_p0; out vec4 tf_p1; out vec4 tf_p2; out vec4 tf_p3;   // petiole
+#else
 in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;
 in vec4 i_tw;
 in vec4 i_toff;
 in vec4 i_size;    // base radius, length, top/base ratio, parent
-#else
-in mat4 i_model;
-in vec4 i_size;    // tubes: base radius, length, top/base ratio; leaves: unused
+out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // twig (unscaled)
 #endif
-uniform mat4 u_viewproj;
-uniform mat4 u_light_vp;
-uniform int u_is_petiole;
-out vec3 v_world;
-out vec3 v_normal;
-out vec2 v_uv;
-out vec4 v_light;
-#ifdef TRANSFORM_FEEDBACK
-out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;
-#endif
-
-mat4 tube_scale(vec4 size) {
-    return mat4(vec4(size.x, 0, 0, 0), vec4(0, size.x, 0, 0), vec4(0, 0, size.y, 0),
-                vec4(0, 0, 0, 1));
-}
 
 void main() {
-    vec3 pos = in_pos;
-#if defined(GPU_MOTION) && defined(PART_LEAF)
+#ifdef PART_LEAF
     mat4 twig = twig_pose(i_disp.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff);
     mat4 base = twig * rows_to_mat(i_att0, i_att1, i_att2);
     float nx = drive(i_chan.x, i_off.x, i_off.w, u_leaf_common.x, u_leaf_cw.x,
@@ -151,33 +139,50 @@ void main() {
     local[3] = vec4(i_disp.x * nx, i_disp.y * ny, 0.0, 1.0);      // (11), (12)
     float s = i_disp.z;
     mat4 scale = mat4(vec4(s, 0, 0, 0), vec4(0, s, 0, 0), vec4(0, 0, s, 0), vec4(0, 0, 0, 1));
-    mat4 M;
-    if (u_is_petiole == 1) {
-        // mat_petiole_straight(local, petiole_length * scale)
-        float ell = i_chan.w * s;
-        vec3 end = local[3].xyz + ell * local[2].xyz;
-        float len = length(end);
-        vec3 z = end / len;
-        vec3 x = normalize(local[0].xyz - dot(local[0].xyz, z) * z);
-        vec3 y = cross(z, x);
-        M = base * mat4(vec4(x, 0), vec4(y, 0), vec4(z * (len / ell), 0), vec4(0, 0, 0, 1))
-            * scale;
-    } else {
-        M = base * local * scale;
-    }
-#elif defined(GPU_MOTION) && defined(PART_TWIG)
-    mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff) * tube_scale(i_size);
-    pos.xy *= mix(1.0, i_size.z, clamp(in_pos.z, 0.0, 1.0));
+    mat4 M = base * local * scale;
+    // mat_petiole_straight(local, petiole_length * scale)
+    float ell = i_chan.w * s;
+    vec3 end = local[3].xyz + ell * local[2].xyz;
+    float len = length(end);
+    vec3 z = end / len;
+    vec3 x = normalize(local[0].xyz - dot(local[0].xyz, z) * z);
+    vec3 y = cross(z, x);
+    mat4 P = base * mat4(vec4(x, 0), vec4(y, 0), vec4(z * (len / ell), 0), vec4(0, 0, 0, 1))
+        * scale;
+    tf_p0 = P[0]; tf_p1 = P[1]; tf_p2 = P[2]; tf_p3 = P[3];
 #else
+    mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff);
+#endif
+    tf_c0 = M[0]; tf_c1 = M[1]; tf_c2 = M[2]; tf_c3 = M[3];
+    gl_Position = vec4(0.0, 0.0, 0.0, 1.0);
+}
+"""
+
+VERTEX = """
+in vec3 in_pos;
+in vec3 in_normal;
+in vec2 in_uv;
+in mat4 i_model;   // CPU matrices, or the pose pass's
+in vec4 i_size;    // tubes: base radius, length, top/base ratio; leaves: unused
+uniform mat4 u_viewproj;
+uniform mat4 u_light_vp;
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec4 v_light;
+
+mat4 tube_scale(vec4 size) {
+    return mat4(vec4(size.x, 0, 0, 0), vec4(0, size.x, 0, 0), vec4(0, 0, size.y, 0),
+                vec4(0, 0, 0, 1));
+}
+
+void main() {
+    vec3 pos = in_pos;
     mat4 M = i_model;
     if (i_size.y > 0.0) {
         M = M * tube_scale(i_size);
         pos.xy *= mix(1.0, i_size.z, clamp(in_pos.z, 0.0, 1.0));
     }
-#endif
-#ifdef TRANSFORM_FEEDBACK
-    tf_c0 = M[0]; tf_c1 = M[1]; tf_c2 = M[2]; tf_c3 = M[3];
-#endif
     vec4 w = M * vec4(pos, 1.0);
     v_world = w.xyz;
     v_normal = transpose(inverse(mat3(M))) * in_normal;
