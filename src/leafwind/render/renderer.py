@@ -522,7 +522,10 @@ class Renderer:
         att = np.asarray(rig.attachment[:, :3, :], dtype=np.float32)        # (L, 3, 4)
         amp = np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1)
         twig = rig.branch_index
-        disp = np.stack([lv.dx, lv.dy, self.leaf_scale, bparent[twig]], -1)
+        tw_idx = np.flatnonzero(bearing)
+        twig_row = -np.ones(nb)
+        twig_row[tw_idx] = np.arange(tw_idx.size)
+        disp = np.stack([lv.dx, lv.dy, self.leaf_scale, twig_row[twig]], -1)
         chan = np.empty((n, 4))
         off = np.empty((n, 4))
         for k, d in enumerate(lv.drives):
@@ -531,19 +534,15 @@ class Renderer:
             off[:, k] = d.offset
         chan[:, 3] = self.spec.petiole_length
         off[:, 3] = lv.drives[0].delay
-        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off,
-                               trest[twig].reshape(n, 12), tw[twig], toff[twig]], axis=1)
-        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 52)
-        leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
-                      "i_tr0", "i_tr1", "i_tr2", "i_tw", "i_toff"]
-        fmt = " ".join(["4f"] * 12)
+        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off], axis=1)
+        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 28)
+        leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off"]
+        fmt = " ".join(["4f"] * 7)
         bufs = {
             "full": ctx.buffer(leaf[self._full_idx].tobytes()) if self._full_idx.size else None,
             "lod": ctx.buffer(leaf[self._lod_idx].tobytes()) if self._lod_idx.size else None,
         }
-        self._leaf_params = leaf
         # Twig tubes (leaf-bearing) on the GPU; structural branches as CPU matrices.
-        tw_idx = np.flatnonzero(bearing)
         tsize = size[tw_idx].copy()
         tsize[:, 3] = bparent[tw_idx]
         twig_data = np.concatenate([trest[tw_idx].reshape(-1, 12), tw[tw_idx], toff[tw_idx],
@@ -562,6 +561,15 @@ class Renderer:
         # leaf): a software rasteriser shades vertices in SIMD batches but instances one
         # by one (10x slower on llvmpipe).
         p_leaf, p_twig = self._pose_program("leaf"), self._pose_program("twig")
+        if nt:  # first: the leaves read their twig's matrix from it (_pose_pass)
+            out = self._pose_out["twig"] = ctx.buffer(reserve=nt * 64)
+            vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6), "i_tr0",
+                                             "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
+                                   skip_errors=True)
+            self._pose_passes.append((p_twig, vao, out, nt))
+            self._inst_bufs += [twig_buf, out]
+        self._twig_tex = ctx.texture((4, max(nt, 1)), 4, dtype="f4")
+        self._twig_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
         for key, cnt in (("full", nf), ("lod", nl)):
             if cnt:
                 out = self._pose_out[key] = ctx.buffer(reserve=cnt * 128)
@@ -569,13 +577,6 @@ class Renderer:
                                        skip_errors=True)
                 self._pose_passes.append((p_leaf, vao, out, cnt))
                 self._inst_bufs += [bufs[key], out]
-        if nt:
-            out = self._pose_out["twig"] = ctx.buffer(reserve=nt * 64)
-            vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6), "i_tr0",
-                                             "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
-                                   skip_errors=True)
-            self._pose_passes.append((p_twig, vao, out, nt))
-            self._inst_bufs += [twig_buf, out]
         zeros = lambda k: ctx.buffer(np.zeros((max(k, 1), 4), np.float32).tobytes())  # noqa: E731
         zf, zl = zeros(nf), zeros(nl)
         tsize_buf = ctx.buffer(np.ascontiguousarray(size[tw_idx] if nt else size[:1]).tobytes())
@@ -633,6 +634,9 @@ class Renderer:
         for prog, vao, out, n in self._pose_passes:
             self._set_common(prog, eye, eye, t)
             vao.transform(out, mode=mgl.POINTS, vertices=n)
+            if out is self._pose_out.get("twig"):  # the twigs come first
+                self._twig_tex.write(out)
+                self._twig_tex.use(9)
 
     def _light_vp(self) -> NDArray:
         lo, hi = self.bounds
@@ -674,7 +678,8 @@ class Renderer:
                 for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
                     _u(prog, pre + name, tuple(val))
         # Texture units: 0 leaf (upper side), 1 shadow, 2 noise, 3 channel info,
-        # 4 structural poses, 5-6 previous noise, 7 leaf lower side.
+        # 4 structural poses, 5-6 previous noise, 7 leaf lower side, 8 shadow depth,
+        # 9 this frame's twig matrices (the pose pass).
         _u(prog, "u_tex", 0)
         _u(prog, "u_tex_lower", 7)
         _u(prog, "u_two_sided", int(self._texture_lower is not None))
@@ -682,6 +687,7 @@ class Renderer:
         _u(prog, "u_noise", 2)
         _u(prog, "u_chan", 3)
         _u(prog, "u_struct", 4)
+        _u(prog, "u_twig_tex", 9)
         _u(prog, "u_noise_prev", 5)
         _u(prog, "u_chan_prev", 6)
         _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)
@@ -810,9 +816,10 @@ class Renderer:
                 buf.release()
         self._vaos, self._dyn, self._inst_bufs = [], {}, []
         self._pose_passes, self._pose_out = [], {}
-        if getattr(self, "_struct_tex", None) is not None:
-            self._struct_tex.release()
-            self._struct_tex = None
+        for name in ("_struct_tex", "_twig_tex"):
+            if getattr(self, name, None) is not None:
+                getattr(self, name).release()
+                setattr(self, name, None)
         if not keep_noise:
             for name in ("_noise_tex", "_chan_tex"):
                 tex = getattr(self, name, None)

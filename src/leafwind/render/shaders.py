@@ -4,12 +4,13 @@
   and, for tubes, a size; ``SHADOW`` renders depth from the sun only. The matrices come
   from the CPU (``motion="cpu"``: the motion module's poses, uploaded each frame) or from
   the pose pass.
-- ``POSE_VERTEX`` (after ``MOTION_GLSL``): GPU motion. One vertex per leaf (``PART_LEAF``:
-  eqs. 9-13 and its twig's sway, lamina and petiole matrices) or per leaf-bearing twig
-  (``PART_TWIG``), evaluated from the noise tables with the same monotone cubic
-  interpolation as :func:`leafwind.noise.loop_interp`, captured by transform feedback
-  once per frame. The draws then cost what a static scene costs: the motion is evaluated
-  once per instance, not once per vertex in every pass.
+- ``POSE_VERTEX`` (after ``MOTION_GLSL``): GPU motion. One vertex per leaf-bearing twig
+  (``PART_TWIG``: its sway, first) or per leaf (``PART_LEAF``: eqs. 9-13 on its twig's
+  matrix from the twig pass, lamina and petiole matrices), evaluated from the noise
+  tables with the same monotone cubic interpolation as :func:`leafwind.noise.loop_interp`,
+  captured by transform feedback once per frame. The draws then cost what a static
+  scene costs: the motion is evaluated once per leaf and twig, not once per vertex in
+  every pass.
 """
 
 from __future__ import annotations
@@ -104,14 +105,12 @@ POSE_VERTEX = """
 // The pose pass: one vertex per instance (leaf or twig), rasteriser off; the matrices
 // are captured by transform feedback into the buffers the draws read as i_model.
 #ifdef PART_LEAF
+uniform sampler2D u_twig_tex;  // RGBA32F, 4 x twigs: this frame's twig pass
 in vec4 i_att0; in vec4 i_att1; in vec4 i_att2;   // attachment rows (twig frame)
 in vec4 i_amp;     // wx, wy, wr, a
-in vec4 i_disp;    // dx, dy, scale, parent of the twig (-1: world)
+in vec4 i_disp;    // dx, dy, scale, row of the twig in u_twig_tex
 in vec4 i_chan;    // channel rows x, y, r; petiole length
 in vec4 i_off;     // time offsets x, y, r; gust delay
-in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;     // twig rest rows (parent frame)
-in vec4 i_tw;      // twig sway amplitude x, y; channel rows x, y
-in vec4 i_toff;    // twig offsets x, y; gust delays x, y
 out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // lamina
 out vec4 tf_p0; out vec4 tf_p1; out vec4 tf_p2; out vec4 tf_p3;   // petiole
 #else
@@ -124,7 +123,11 @@ out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // twig (unsca
 
 void main() {
 #ifdef PART_LEAF
-    mat4 twig = twig_pose(i_disp.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff);
+    int tw = int(i_disp.w + 0.5);
+    mat4 twig = mat4(texelFetch(u_twig_tex, ivec2(0, tw), 0),
+                     texelFetch(u_twig_tex, ivec2(1, tw), 0),
+                     texelFetch(u_twig_tex, ivec2(2, tw), 0),
+                     texelFetch(u_twig_tex, ivec2(3, tw), 0));
     mat4 base = twig * rows_to_mat(i_att0, i_att1, i_att2);
     float nx = drive(i_chan.x, i_off.x, i_off.w, u_leaf_common.x, u_leaf_cw.x,
                      u_leaf_gust.x, u_leaf_gw.x);
