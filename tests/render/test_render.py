@@ -234,3 +234,17 @@ def test_shadow_penumbra_widens_with_distance_from_the_occluder(gl, scene):
     # A fixed-width filter barely changes (the shadow's size on screen does, a little).
     fixed_near, fixed_far = (_penumbra_ratio(gl, scene, 0.0, d) for d in (0.0, 1.2))
     assert far / near > 1.5 * fixed_far / fixed_near
+
+
+def test_gpu_poses_beyond_one_texture_row_of_twigs(gl, scene):
+    # More twigs than a texture side holds (16384 on llvmpipe): the twig texture wraps
+    # them over several columns; every leaf must still find its own twig.
+    sc = scene.with_(layout={"kind": "canopy", "count": 33_000, "pairs": 1})
+    r = Renderer(sc, size=(32, 32), motion="gpu", ctx=gl, samples=0, shadow_size=256)
+    assert r.motion == "gpu" and r._twig_idx.size > 16_384 and r._twigs_per_row >= 2
+    s = np.asarray(sc.leaf_scale)
+    t = 4.2
+    got = r.gpu_lamina_matrices(t)
+    ref = sc.rig.poses(np.array([t])).world[:, 0].copy()
+    ref[:, :3, :3] *= s[:, None, None]
+    assert np.abs(got - ref).max() < 1e-4

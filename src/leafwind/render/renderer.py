@@ -525,6 +525,12 @@ class Renderer:
         tw_idx = np.flatnonzero(bearing)
         twig_row = -np.ones(nb)
         twig_row[tw_idx] = np.arange(tw_idx.size)
+        # The twig texture holds ``per_row`` twigs (4 texels each) per row, so that it
+        # stays within the 16384-texel limit of a side for any number of twigs.
+        limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
+        self._twigs_per_row = max(1, -(-tw_idx.size // limit))
+        if 4 * self._twigs_per_row > limit:
+            raise RenderError(f"too many twigs for the GPU's textures: {tw_idx.size}")
         disp = np.stack([lv.dx, lv.dy, self.leaf_scale, twig_row[twig]], -1)
         chan = np.empty((n, 4))
         off = np.empty((n, 4))
@@ -561,14 +567,16 @@ class Renderer:
         # leaf): a software rasteriser shades vertices in SIMD batches but instances one
         # by one (10x slower on llvmpipe).
         p_leaf, p_twig = self._pose_program("leaf"), self._pose_program("twig")
+        per_row = self._twigs_per_row
+        rows_tw = max(1, -(-nt // per_row))
         if nt:  # first: the leaves read their twig's matrix from it (_pose_pass)
-            out = self._pose_out["twig"] = ctx.buffer(reserve=nt * 64)
+            out = self._pose_out["twig"] = ctx.buffer(reserve=rows_tw * per_row * 64)
             vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6), "i_tr0",
                                              "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
                                    skip_errors=True)
             self._pose_passes.append((p_twig, vao, out, nt))
             self._inst_bufs += [twig_buf, out]
-        self._twig_tex = ctx.texture((4, max(nt, 1)), 4, dtype="f4")
+        self._twig_tex = ctx.texture((4 * per_row, rows_tw), 4, dtype="f4")
         self._twig_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
         for key, cnt in (("full", nf), ("lod", nl)):
             if cnt:
@@ -688,6 +696,7 @@ class Renderer:
         _u(prog, "u_chan", 3)
         _u(prog, "u_struct", 4)
         _u(prog, "u_twig_tex", 9)
+        _u(prog, "u_twigs_per_row", int(getattr(self, "_twigs_per_row", 1)))
         _u(prog, "u_noise_prev", 5)
         _u(prog, "u_chan_prev", 6)
         _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)

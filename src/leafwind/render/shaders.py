@@ -105,7 +105,8 @@ POSE_VERTEX = """
 // The pose pass: one vertex per instance (leaf or twig), rasteriser off; the matrices
 // are captured by transform feedback into the buffers the draws read as i_model.
 #ifdef PART_LEAF
-uniform sampler2D u_twig_tex;  // RGBA32F, 4 x twigs: this frame's twig pass
+uniform sampler2D u_twig_tex;  // RGBA32F: this frame's twig pass, 4 texels a twig,
+uniform int u_twigs_per_row;   // this many twigs a row
 in vec4 i_att0; in vec4 i_att1; in vec4 i_att2;   // attachment rows (twig frame)
 in vec4 i_amp;     // wx, wy, wr, a
 in vec4 i_disp;    // dx, dy, scale, row of the twig in u_twig_tex
@@ -124,10 +125,10 @@ out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // twig (unsca
 void main() {
 #ifdef PART_LEAF
     int tw = int(i_disp.w + 0.5);
-    mat4 twig = mat4(texelFetch(u_twig_tex, ivec2(0, tw), 0),
-                     texelFetch(u_twig_tex, ivec2(1, tw), 0),
-                     texelFetch(u_twig_tex, ivec2(2, tw), 0),
-                     texelFetch(u_twig_tex, ivec2(3, tw), 0));
+    ivec2 at = ivec2(4 * (tw % u_twigs_per_row), tw / u_twigs_per_row);
+    mat4 twig = mat4(texelFetch(u_twig_tex, at, 0), texelFetch(u_twig_tex, at + ivec2(1, 0), 0),
+                     texelFetch(u_twig_tex, at + ivec2(2, 0), 0),
+                     texelFetch(u_twig_tex, at + ivec2(3, 0), 0));
     mat4 base = twig * rows_to_mat(i_att0, i_att1, i_att2);
     float nx = drive(i_chan.x, i_off.x, i_off.w, u_leaf_common.x, u_leaf_cw.x,
                      u_leaf_gust.x, u_leaf_gw.x);
