@@ -145,6 +145,14 @@ def run(quick: bool = False) -> list[dict]:
     anim, stat = _fps_pair(r, rs, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
                  "fps_static": stat, "ratio": anim / stat})
+    # Free the canopies (and the shared context's rasteriser threads) before timing the
+    # job: left alive, they cost the job ~10 % (its own context runs beside them).
+    r.release()
+    rs.release()
+    ctx.release()
+    import gc
+
+    gc.collect()
     # The job: wall time vs render-only and encode-only, 1280x720 default scene. Like for
     # like: render-only is everything the job does but encode (its own context, renderer
     # and texture set-up, every frame rendered and read back); encode-only streams the
@@ -178,6 +186,5 @@ def run(quick: bool = False) -> list[dict]:
                  # No overlap at all: what a machine whose cores the renderer already
                  # fills (llvmpipe on 2 cores) can at best approach.
                  "serial_vs_max": (render_only + encode_only) / max(render_only, encode_only)})
-    ctx.release()
     return [{k: (float(v) if isinstance(v, np.floating) else v) for k, v in r.items()}
             for r in rows]

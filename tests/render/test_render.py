@@ -248,3 +248,21 @@ def test_gpu_poses_beyond_one_texture_row_of_twigs(gl, scene):
     ref = sc.rig.poses(np.array([t])).world[:, 0].copy()
     ref[:, :3, :3] *= s[:, None, None]
     assert np.abs(got - ref).max() < 1e-4
+
+
+def test_release_frees_the_gl_objects_on_a_shared_context(gl, scene):
+    sc = scene.with_(layout={"kind": "canopy", "count": 50})
+    for motion in ("gpu", "cpu"):
+        r = Renderer(sc, size=(64, 48), ctx=gl, samples=4, shadow_size=256, motion=motion)
+        r.render(0.5)
+        objs = [m.vbo for m in r._meshes.values()] + [r._texture, r._fbo, r._shadow_tex]
+        objs += [vao for _, vao, *_ in r._vaos] + list(r._dyn.values())
+        objs += list(r._pose_out.values())
+        if motion == "gpu":
+            objs.append(r._noise_tex)
+        r.release()
+        r.release()  # a second call does nothing
+        assert all(type(o.mglo).__name__ == "InvalidObject" for o in objs)
+    # The shared context is still usable.
+    assert Renderer(scene, size=(32, 24), ctx=gl, samples=0, shadow_size=256).render(0.0).shape \
+        == (24, 32, 3)

@@ -909,6 +909,25 @@ class Renderer:
         return self.gpu_matrices(t)["lamina"]
 
     def release(self) -> None:
-        """Free the GL objects (and the context, if this renderer made it)."""
+        """Free the GL objects (and the context, if this renderer made it). The renderer
+        cannot draw afterwards; a second call does nothing."""
+        if getattr(self, "_released", False):
+            return
+        self._released = True
         if self._own_ctx:
-            self.ctx.release()
+            self.ctx.release()  # takes every object of the context with it
+            return
+        self._release_instances()
+        objs: list[Any] = [self._sky_vao, self._sky, *self._progs.values(),
+                           *self._pose_progs.values(), self._texture, self._texture_lower,
+                           self._shadow_fbo, self._shadow_tex, self._shadow_raw,
+                           self._fbo, self._color_rb, self._depth_rb]
+        if self.samples:
+            objs += [self._resolve, self._resolve_rb]
+        for m in self._meshes.values():
+            objs += [m.vbo, m.ibo]
+        if self._prev_tex is not None:
+            objs += list(self._prev_tex)
+        for obj in objs:
+            if obj is not None:
+                obj.release()
