@@ -8,6 +8,7 @@ fallbacks, which every kernel keeps and which tests compare against the compiled
 from __future__ import annotations
 
 import os
+import threading
 from types import ModuleType
 
 __all__ = ["JIT_OPTIONS", "LazyKernel", "numba_or_none"]
@@ -33,14 +34,16 @@ class LazyKernel:
 
     ``get()`` returns it, or None without numba / with ``LEAFWIND_NO_JIT``; ``loaded``
     says whether the build has been tried (so callers can skip numba's import for small
-    work until something has paid for it).
+    work until something has paid for it). The first ``get()`` builds under a lock, so
+    threads racing on it share one build (the kernels release the GIL; callers thread).
     """
 
-    __slots__ = ("_build", "_done", "_value")
+    __slots__ = ("_build", "_done", "_lock", "_value")
 
     def __init__(self, build):  # build: Callable[[ModuleType], object]
         self._build = build
         self._done = False
+        self._lock = threading.Lock()
         self._value = None
 
     @property
@@ -49,7 +52,9 @@ class LazyKernel:
 
     def get(self):
         if not self._done:
-            numba = numba_or_none()
-            self._value = None if numba is None else self._build(numba)
-            self._done = True
+            with self._lock:
+                if not self._done:
+                    numba = numba_or_none()
+                    self._value = None if numba is None else self._build(numba)
+                    self._done = True
         return self._value

@@ -185,6 +185,45 @@ def test_mpd_compiled_and_numpy_paths_same_bytes(dtype, levels: int, size) -> No
         assert a.tobytes() == b.tobytes()
 
 
+def test_mpd_kernel_builds_twice_and_under_threads() -> None:
+    """Two threads taking the first fbm call at once each build the kernel; the second
+    build must not re-decorate the helpers the first one already compiled."""
+    import threading
+
+    from leafwind._jit import LazyKernel
+    from leafwind.noise import _kernels as K
+
+    for _ in range(2):
+        kern = LazyKernel(K._build).get()
+        assert kern is not None
+    x = np.zeros((1, 9))
+    x[0, 1:-1] = 1.0
+    ts = np.ones(4)
+    y = x.copy()
+    kern(x, ts, np.empty(5), np.empty(5), np.empty(4))
+    K.mpd_levels_numpy(y, ts)
+    assert x.tobytes() == y.tobytes()
+
+    fresh = LazyKernel(K._build)
+    start = threading.Barrier(4)
+    got, errors = [], []
+
+    def first_call() -> None:
+        start.wait()
+        try:
+            got.append(fresh.get())
+        except Exception as e:
+            errors.append(e)
+
+    threads = [threading.Thread(target=first_call) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert len(got) == 4 and all(g is got[0] for g in got)
+
+
 def _mpd_by_the_book(levels: int, hurst: float, sigma: float, seed: int,
                      segment_levels: int) -> np.ndarray:
     """MPD written from the paper's recursion and the documented draw order, one point at

@@ -98,12 +98,17 @@ def _levels_jit(x, twice_std, a, b, t):  # pragma: no cover - compiled by numba
             lv += 1
 
 
+# The plain functions, kept apart from the module globals that _build rebinds: a second
+# build (two threads racing on the first call) must compile these, not the dispatchers.
+_HELPERS = {"_mids": _mids, "_interleave": _interleave}
+
+
 def _build(numba):
     # The helpers are compiled first and bound in this module's globals, so that the
     # kernel (typed lazily, on its first call) calls the compiled versions.
     glb = globals()
-    glb["_mids"] = numba.njit(**JIT_OPTIONS)(_mids)
-    glb["_interleave"] = numba.njit(**JIT_OPTIONS)(_interleave)
+    for name, fn in _HELPERS.items():
+        glb[name] = numba.njit(**JIT_OPTIONS)(fn)
     return numba.njit(**JIT_OPTIONS)(_levels_jit)
 
 
