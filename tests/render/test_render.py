@@ -266,3 +266,56 @@ def test_release_frees_the_gl_objects_on_a_shared_context(gl, scene):
     # The shared context is still usable.
     assert Renderer(scene, size=(32, 24), ctx=gl, samples=0, shadow_size=256).render(0.0).shape \
         == (24, 32, 3)
+
+
+def test_gpu_matrices_when_the_twigs_do_not_fill_the_last_texture_row(gl, scene, monkeypatch):
+    # A small texture limit wraps a small canopy's twigs as 16384 does a big one's: with a
+    # twig count that is not a multiple of the twigs per row, the pose buffer has padding
+    # slots after the last twig, which are no branch's.
+    monkeypatch.setattr(gl, "_info", {**gl.info, "GL_MAX_TEXTURE_SIZE": 16})
+    sc = scene.with_(layout={"kind": "canopy", "count": 100})
+    r = Renderer(sc, size=(32, 32), motion="gpu", ctx=gl, samples=0, shadow_size=256)
+    try:
+        nt, per_row = r._twig_idx.size, r._twigs_per_row
+        assert per_row >= 2 and nt % per_row, (nt, per_row)
+        t = 2.7
+        m = r.gpu_matrices(t)
+        p = sc.rig.poses(np.array([t]))
+        twig = ~np.isnan(m["branch"][:, 0, 0])
+        assert twig.sum() == nt
+        assert np.abs(m["branch"][twig] - p.branch[twig, 0]).max() < 1e-4
+        ref = p.world[:, 0].copy()
+        ref[:, :3, :3] *= np.asarray(sc.leaf_scale)[:, None, None]
+        assert np.abs(m["lamina"] - ref).max() < 1e-4
+    finally:
+        r.release()
+
+
+@pytest.mark.parametrize("motion", ["gpu", "cpu"])
+@pytest.mark.parametrize("lod_pixels", [14.0, 0.0])
+def test_update_scene_frees_what_the_previous_scene_made(gl, scene, motion, lod_pixels):
+    # The interactive viewer calls update_scene on every parameter change: whatever one
+    # scene's setup made on the GPU must be gone once the next scene replaces it.
+    sc = scene.with_(layout={"kind": "canopy", "count": 50})
+    r = Renderer(sc, size=(32, 32), motion=motion, ctx=gl, samples=0, shadow_size=256,
+                 lod_pixels=lod_pixels)
+    made: list = []
+    kinds = ("buffer", "texture", "vertex_array")
+    try:
+        for name in kinds:
+            def record(*a, _make=getattr(type(gl), name), **k):
+                obj = _make(gl, *a, **k)
+                made.append(obj)
+                return obj
+            setattr(gl, name, record)
+        r.update_scene(sc.with_(layout={"kind": "canopy", "count": 60}))
+        r.render(0.3)
+        first = list(made)
+        r.update_scene(sc)
+        alive = [o for o in first if type(o.mglo).__name__ != "InvalidObject"]
+    finally:
+        for name in kinds:
+            gl.__dict__.pop(name, None)
+        r.release()
+    assert first
+    assert not alive, f"{len(alive)} of {len(first)} GL objects outlived their scene"

@@ -413,6 +413,8 @@ class Renderer:
         }
         zf, zl = zeros(nf), zeros(nl)
         bsize = ctx.buffer(size.tobytes())
+        # Released by update_scene even where no draw uses them (no far or no near leaves).
+        self._inst_bufs += [zf, zl, bsize]
         for shadow in (False, True):
             prog = self._progs[("static", shadow)]
             parts = [("lamina", "lamina", self._dyn["full"], zf, nf),
@@ -588,6 +590,9 @@ class Renderer:
         zeros = lambda k: ctx.buffer(np.zeros((max(k, 1), 4), np.float32).tobytes())  # noqa: E731
         zf, zl = zeros(nf), zeros(nl)
         tsize_buf = ctx.buffer(np.ascontiguousarray(size[tw_idx] if nt else size[:1]).tobytes())
+        # Released by update_scene even where no draw or pass uses them (no far or no near
+        # leaves, no structural branches, no twigs).
+        self._inst_bufs += [zf, zl, tsize_buf, ssize, twig_buf]
         for shadow in (False, True):
             tag = "shadow" if shadow else "main"
             prog = self._progs[("static", shadow)]
@@ -900,8 +905,10 @@ class Renderer:
                     pet[idx] = cols[:, 1]
         branch = np.full((len(self.rig.branches), 4, 4), np.nan)
         if "twig" in self._pose_out:
+            # The buffer fills whole texture rows: slots past the last twig are padding.
             rec = np.frombuffer(self._pose_out["twig"].read(), dtype=np.float32)
-            branch[self._twig_idx] = rec.reshape(-1, 4, 4).transpose(0, 2, 1)
+            branch[self._twig_idx] = rec.reshape(-1, 4, 4)[: self._twig_idx.size] \
+                .transpose(0, 2, 1)
         return {"lamina": lam, "petiole": pet, "branch": branch}
 
     def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:
