@@ -404,7 +404,7 @@ def render_cmd(
     seed: Annotated[int | None, typer.Option(help="Override the scene's seed.")] = None,
     quality: Annotated[Quality, typer.Option(help="Render quality.")] = Quality.normal,
     motion: Annotated[Motion, typer.Option(
-        help="gpu (vertex shader) or cpu (reference).")] = Motion.gpu,
+        help="gpu (evaluated on the GPU) or cpu (reference).")] = Motion.gpu,
     poster: Annotated[
         Path | None, typer.Option(help="Also write the middle frame as a PNG.")
     ] = None,
@@ -430,7 +430,7 @@ def view_cmd(
     size: Annotated[str, typer.Option(help="Window WIDTHxHEIGHT.")] = "960x540",
     quality: Annotated[Quality, typer.Option(help="As render.")] = Quality.normal,
     motion: Annotated[Motion, typer.Option(
-        help="gpu (vertex shader) or cpu (reference).")] = Motion.gpu,
+        help="gpu (evaluated on the GPU) or cpu (reference).")] = Motion.gpu,
     save_to: Annotated[
         Path, typer.Option(help="Where Ctrl+S saves the settings; screenshots, videos beside.")
     ] = Path("leafwind-view.toml"),

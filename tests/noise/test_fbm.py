@@ -161,7 +161,8 @@ def test_psd_of_white_noise_is_flat() -> None:
 
 @pytest.mark.parametrize("dtype", (np.float64, np.float32))
 @pytest.mark.parametrize(
-    ("levels", "size"), [(1, (2,)), (2, (2,)), (3, (2,)), (5, (3,)), (12, (40,)), (19, (2,))]
+    ("levels", "size"),
+    [(0, (2,)), (1, (2,)), (2, (2,)), (3, (2,)), (5, (3,)), (12, (40,)), (19, (2,))],
 )
 def test_mpd_compiled_and_numpy_paths_same_bytes(dtype, levels: int, size) -> None:
     from leafwind.noise import _kernels as K

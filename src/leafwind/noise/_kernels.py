@@ -133,10 +133,10 @@ class _Levels:
 
     def __init__(self, n: int, dtype: np.dtype, jit: bool) -> None:
         self.kernel = _KERNEL.get() if jit else None
-        if self.kernel is not None:
-            self.a = np.empty(n // 2 + 1, dtype=dtype)
-            self.b = np.empty(n // 2 + 1, dtype=dtype)
-            self.t = np.empty(n // 2, dtype=dtype)
+        if self.kernel is not None:  # level 1 needs 2 points even when n = 1
+            self.a = np.empty(max(n // 2, 1) + 1, dtype=dtype)
+            self.b = np.empty(max(n // 2, 1) + 1, dtype=dtype)
+            self.t = np.empty(max(n // 2, 1), dtype=dtype)
 
     def __call__(self, x: np.ndarray, twice_std: np.ndarray) -> None:
         if self.kernel is not None:

@@ -60,7 +60,7 @@ def fbm(
             where available; the numpy fallback gives the same bytes; the draw order,
             which fixes what a seed gives, is documented in
             ``leafwind.noise._kernels.mpd_generate``): about 1.1× the cost of drawing
-            the Gaussians alone in float64, 1.06× in float32. Not exact for
+            the Gaussians alone in float64, 1.06–1.07× in float32. Not exact for
             H ≠ 1/2: its increments are not stationary, so it shows creases at coarse
             dyadic points; the ratio of lag-2 increment variances at odd vs even
             positions is about 1.42 at H = 0.2, where exact fBm gives 1.

@@ -1,10 +1,12 @@
 """Draw a scene's leaves, petioles and branches with OpenGL (moderngl), one frame at a time.
 
 One instanced draw per mesh kind (full lamina, cheap lamina, petiole, twig tube, branch
-tube). The motion comes either from the CPU (``motion="cpu"``: the motion module's world
-matrices uploaded every frame, the reference) or from the vertex shader (``motion="gpu"``:
-per-leaf parameters uploaded once as instance attributes, the noise channels' tables as a
-texture, so the CPU's work per frame does not grow with the number of leaves).
+tube), each reading a world matrix per instance. The matrices come either from the CPU
+(``motion="cpu"``: the motion module's poses uploaded every frame, the reference) or from
+the GPU (``motion="gpu"``: a pose pass, a vertex shader run once per twig and once per
+leaf each frame with transform feedback, from per-leaf parameters uploaded once and the
+noise channels' tables as a texture), so the CPU's work per frame does not grow with the
+number of leaves and the draws cost what a static scene's do.
 """
 
 from __future__ import annotations
@@ -168,7 +170,7 @@ class Renderer:
         MSAA samples (clamped to what the driver offers; 0 or 1 for none).
     motion : {"gpu", "cpu"}
         Where the motion is evaluated (see the module docstring). ``"gpu"`` falls back to
-        the CPU for rigs the vertex shader cannot pose (a branch hanging on a leaf-bearing
+        the CPU for rigs the pose pass cannot pose (a branch hanging on a leaf-bearing
         branch, or drives with different gust delays); :attr:`motion_used` says which ran
         and :attr:`motion_fallback` why.
     shadows : bool
@@ -274,7 +276,7 @@ class Renderer:
         return frame_bounds(self.bounds, aspect=aspect)
 
     def _gpu_unsupported(self) -> str | None:
-        """Why the vertex shader cannot pose this rig (None: it can)."""
+        """Why the pose pass cannot pose this rig (None: it can)."""
         br = self.rig.branches
         bearing = np.zeros(len(br), dtype=bool)
         bearing[np.unique(self.rig.branch_index)] = True
@@ -305,7 +307,7 @@ class Renderer:
         """Where the motion is evaluated now: ``"gpu"`` or ``"cpu"``.
 
         ``"cpu"`` when asked for, or when GPU motion was asked for but the rig is one the
-        vertex shader cannot pose; :attr:`motion_fallback` then says why.
+        pose pass cannot pose; :attr:`motion_fallback` then says why.
         """
         return self.motion
 
