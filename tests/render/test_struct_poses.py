@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from leafwind.motion import BranchSet
+from leafwind.motion import BranchPoser, BranchSet
 from leafwind.render import Renderer
-from leafwind.render.renderer import StructPoses, _mat_cols
+from leafwind.render.renderer import _mat_cols
 from leafwind.scene import Scene
 
 TIMES = (0.0, 0.37, 5.0, 123.4)
@@ -46,7 +46,7 @@ def test_structural_set_is_the_rigs_non_bearing_branches(renderer, canopy):
 
 def test_renderer_poses_structural_branches_as_branchset(renderer):
     sp = renderer._struct_poses
-    assert isinstance(sp, StructPoses) and sp.branches is renderer._struct_set
+    assert isinstance(sp, BranchPoser) and sp.branches is renderer._struct_set
     assert sp.jit == _kernels_on()
     for t in TIMES:
         ref = renderer._struct_set.poses([t])[:, 0]
@@ -64,7 +64,7 @@ def test_numpy_fallback_without_the_kernels(renderer, monkeypatch):
     from leafwind.motion import _kernels
 
     monkeypatch.setattr(_kernels, "get_kernels", lambda: None)
-    sp = StructPoses(renderer._struct_set)
+    sp = BranchPoser(renderer._struct_set)
     assert not sp.jit
     for t in TIMES:
         np.testing.assert_allclose(sp.at(t), renderer._struct_set.poses([t])[:, 0],
@@ -76,7 +76,7 @@ def test_still_branches_compose_their_rest_frames(renderer):
         pytest.skip("motion's compiled kernels are off (numba missing or LEAFWIND_NO_JIT)")
     bs = renderer._struct_set
     still = BranchSet(bs.parent, bs.rest_world, bs.length, bs.thickness, None, None)
-    sp = StructPoses(still)
+    sp = BranchPoser(still)
     assert sp.jit
     for t in TIMES:
         np.testing.assert_allclose(sp.at(t), still.poses([t])[:, 0], rtol=0, atol=1e-12)

@@ -19,6 +19,7 @@ from leafwind.motion.leaf import (
     mat_leaf_local,
 )
 from leafwind.motion.petiole import PETIOLE_MODES, mat_petiole_straight, petiole_end
+from leafwind.motion.poser import BranchPoser
 from leafwind.motion.transforms import (
     mat_apply,
     mat_compose,
@@ -39,6 +40,7 @@ __all__ = [
     "LAYOUTS",
     "PETIOLE_MODES",
     "PRESETS",
+    "BranchPoser",
     "BranchSet",
     "ChannelDrive",
     "ChannelSpec",
