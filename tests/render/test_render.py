@@ -319,3 +319,17 @@ def test_update_scene_frees_what_the_previous_scene_made(gl, scene, motion, lod_
         r.release()
     assert first
     assert not alive, f"{len(alive)} of {len(first)} GL objects outlived their scene"
+
+
+def test_fade_never_reaches_back_past_a_cpu_motion_scene(gl, scene):
+    # GPU scene -> a rig only the CPU can pose -> GPU scene, with fade: the middle scene
+    # has no noise tables to fade from, so the last change is a cut, not a fade from the
+    # first scene's tables (which must be gone).
+    r = Renderer(scene, motion="gpu", size=(32, 32), ctx=gl, samples=0, shadow_size=256)
+    first = (r._noise_tex, r._chan_tex)
+    r.update_scene(_nested_rig_scene(scene), fade=True)
+    assert r.motion_used == "cpu" and r.prev_weight == 0.0
+    assert all(type(t.mglo).__name__ == "InvalidObject" for t in first)
+    r.update_scene(scene, fade=True)
+    assert r.motion_used == "gpu" and r.prev_weight == 0.0 and r._prev_tex is None
+    r.release()

@@ -739,6 +739,9 @@ class Renderer:
         self.bounds = scene_bounds(scene)
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         self._choose_motion()
+        if self.motion == "cpu":  # no tables to draw with, nor to fade from later
+            self._release_noise_textures()
+            old_tex = (None, None)
         self._lod_split(self._lod_pixels)
         self._setup_instances()
         new_shape = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
@@ -770,11 +773,14 @@ class Renderer:
                 getattr(self, name).release()
                 setattr(self, name, None)
         if not keep_noise:
-            for name in ("_noise_tex", "_chan_tex"):
-                tex = getattr(self, name, None)
-                if tex is not None:
-                    tex.release()
-                    setattr(self, name, None)
+            self._release_noise_textures()
+
+    def _release_noise_textures(self) -> None:
+        for name in ("_noise_tex", "_chan_tex"):
+            tex = getattr(self, name, None)
+            if tex is not None:
+                tex.release()
+                setattr(self, name, None)
 
     def resize(self, size: tuple[int, int]) -> None:
         """New target size in pixels (the viewer's window was resized)."""
