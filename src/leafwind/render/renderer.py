@@ -578,9 +578,8 @@ class Renderer:
             return
         self._fbo.use()  # EGL without a surface has no default framebuffer to bind
         mgl = self._mgl()
-        eye = np.eye(4)
         for prog, vao, out, n in self._pose_passes:
-            self._set_common(prog, eye, eye, t)
+            self._set_motion(prog, t)
             vao.transform(out, mode=mgl.POINTS, vertices=n)
             if out is self._pose_out.get("twig"):  # the twigs come first
                 self._twig_tex.write(out)
@@ -595,7 +594,8 @@ class Renderer:
         view = mat_look_at(centre + d * radius * 3, centre)
         return mat_ortho(radius, radius, radius * 1.0, radius * 5.0) @ view
 
-    def _set_common(self, prog: Any, vp: NDArray, light_vp: NDArray, t: float) -> None:
+    def _set_common(self, prog: Any, vp: NDArray, light_vp: NDArray) -> None:
+        """The draws' uniforms: camera, light, look, shadow, and the texture units."""
         look = self.look
         d = np.asarray(look.sun_direction, dtype=np.float64)
         d /= np.linalg.norm(d)
@@ -620,11 +620,6 @@ class Renderer:
         _u(prog, "u_ground_scale", 0.35 * span)
         _u(prog, "u_fog_start", look.fog * span)
         _u(prog, "u_fog_end", look.fog * span * 8)
-        _u(prog, "u_time", float(t))
-        if self.motion == "gpu":
-            for pre, mix in (("u_leaf_", self._leaf_mix), ("u_twig_", self._twig_mix)):
-                for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
-                    _u(prog, pre + name, tuple(val))
         # Texture units: 0 leaf (upper side), 1 shadow, 2 noise, 3 channel info,
         # 4 structural poses, 5-6 previous noise, 7 leaf lower side, 8 shadow depth,
         # 9 this frame's twig matrices (the pose pass).
@@ -632,11 +627,19 @@ class Renderer:
         _u(prog, "u_tex_lower", 7)
         _u(prog, "u_two_sided", int(self._texture_lower is not None))
         _u(prog, "u_shadow", 1)
+
+    def _set_motion(self, prog: Any, t: float) -> None:
+        """The pose pass's uniforms: time, the drives' shared channels, the noise tables'
+        texture units and the cross-fade."""
+        _u(prog, "u_time", float(t))
+        for pre, mix in (("u_leaf_", self._leaf_mix), ("u_twig_", self._twig_mix)):
+            for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
+                _u(prog, pre + name, tuple(val))
         _u(prog, "u_noise", 2)
         _u(prog, "u_chan", 3)
         _u(prog, "u_struct", 4)
         _u(prog, "u_twig_tex", 9)
-        _u(prog, "u_twigs_per_row", int(getattr(self, "_twigs_per_row", 1)))
+        _u(prog, "u_twigs_per_row", self._twigs_per_row)
         _u(prog, "u_noise_prev", 5)
         _u(prog, "u_chan_prev", 6)
         _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)
@@ -655,12 +658,12 @@ class Renderer:
             prev[0].use(5)
             prev[1].use(6)
 
-    def _draw(self, pass_: str, vp: NDArray, light_vp: NDArray, t: float) -> None:
+    def _draw(self, pass_: str, vp: NDArray, light_vp: NDArray) -> None:
         colours = {"petiole": self.look.petiole_color, "bark": self.look.bark_color}
         for part, vao, prog, n, tag in self._vaos:
             if tag != pass_:
                 continue
-            self._set_common(prog, vp, light_vp, t)
+            self._set_common(prog, vp, light_vp)
             _u(prog, "u_part", {"lamina": 0, "petiole": 1, "bark": 2}[part])
             _u(prog, "u_color", colours.get(part, (0.0, 0.0, 0.0)))
             vao.render(self._mgl().TRIANGLES, instances=n)
@@ -685,18 +688,18 @@ class Renderer:
             self._shadow_fbo.use()
             self._shadow_fbo.clear(depth=1.0)
             ctx.viewport = (0, 0, self._shadow_size, self._shadow_size)
-            self._draw("shadow", light_vp, light_vp, t)
+            self._draw("shadow", light_vp, light_vp)
         self._fbo.use()
         ctx.viewport = (0, 0, *self.size)
         self._fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         vp = self.camera.projection(self.size[0] / self.size[1]) @ self.camera.view()
         self._bind()
-        self._set_common(self._sky, vp, light_vp, t)
+        self._set_common(self._sky, vp, light_vp)
         _u(self._sky, "u_inv_viewproj", np.linalg.inv(vp))
         _u(self._sky, "u_ground_y", float(self.ground_y))
         _u(self._sky, "u_ground_on", float(self.look.ground))
         self._sky_vao.render(mgl.TRIANGLES, vertices=3)
-        self._draw("main", vp, light_vp, t)
+        self._draw("main", vp, light_vp)
         if self.samples:
             ctx.copy_framebuffer(self._resolve, self._fbo)
 
