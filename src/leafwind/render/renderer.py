@@ -727,13 +727,14 @@ class Renderer:
         bound and :attr:`prev_weight` (set here to 1) mixes them into every channel's value;
         lower it to 0 over a few frames for a change without a jump in the motion.
         """
+        # The old tables are detached: the new scene makes its own (GPU motion) or none
+        # (CPU motion); they then become the fade's previous tables or are released.
         old_tex = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
-        old_shape = tuple(t.size if t is not None else None for t in old_tex)
         self._release_instances(keep_noise=True)
-        if self._prev_tex is not None:
+        self._noise_tex = self._chan_tex = None
+        if self._prev_tex is not None:  # an unfinished fade: never the current tables
             for t in self._prev_tex:
-                if t not in old_tex:
-                    t.release()
+                t.release()
             self._prev_tex = None
         self.scene = scene
         self.rig = scene.rig
@@ -742,21 +743,18 @@ class Renderer:
         self.bounds = scene_bounds(scene)
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         self._choose_motion()
-        if self.motion == "cpu":  # no tables to draw with, nor to fade from later
-            self._release_noise_textures()
-            old_tex = (None, None)
         self._lod_split(self._lod_pixels)
         self._setup_instances()
-        new_shape = (getattr(self, "_noise_tex", None), getattr(self, "_chan_tex", None))
-        same = all(t is not None for t in old_tex) and self.motion == "gpu" and \
-            tuple(t.size for t in new_shape if t is not None) == old_shape
+        new_tex = (self._noise_tex, self._chan_tex)
+        same = all(t is not None for t in (*old_tex, *new_tex)) and \
+            tuple(t.size for t in new_tex) == tuple(t.size for t in old_tex)
         if fade and same:
             self._prev_tex = old_tex  # type: ignore[assignment]
             self.prev_weight = 1.0
         else:
             self.prev_weight = 0.0
             for t in old_tex:
-                if t is not None and t not in new_shape:
+                if t is not None:
                     t.release()
 
     def _release_instances(self, *, keep_noise: bool = False) -> None:
