@@ -161,28 +161,34 @@ def run(quick: bool = False) -> list[dict]:
     # machine's drift (a second apart, the same work varies by 20 %) falls on all three.
     sc = _scene(1)
     dur = 1.0 if quick else 3.0
-    wall = render_only = encode_only = float("inf")
+    walls, renders, encodes = [], [], []
     with tempfile.TemporaryDirectory() as d:
         for _ in range(1 if quick else 5):
             a = time.perf_counter()
             res = render_video(sc, Path(d) / "b.mp4", duration=dur, size=(1280, 720))
-            wall = min(wall, time.perf_counter() - a)
+            walls.append(time.perf_counter() - a)
             n = res.frames
             a = time.perf_counter()
             own = create_context()
             r = Renderer(sc, size=(1280, 720), ctx=own)
             imgs = [r.render(i / 30) for i in range(n)]
-            render_only = min(render_only, time.perf_counter() - a)
+            renders.append(time.perf_counter() - a)
             own.release()
             a = time.perf_counter()
             with open_sink(Path(d) / "e.mp4", (1280, 720), 30) as sink:
                 for img in imgs:
                     sink.write(img)
-            encode_only = min(encode_only, time.perf_counter() - a)
+            encodes.append(time.perf_counter() - a)
             del imgs
+    wall, render_only, encode_only = min(walls), min(renders), min(encodes)
     rows.append({"bench": "demo_job", "frames": n, "wall_s": wall, "render_only_s": render_only,
                  "encode_only_s": encode_only,
                  "wall_vs_max": wall / max(render_only, encode_only),
+                 # The same ratio round by round (each round's three a few seconds
+                 # apart), the median: less at the mercy of one quiet moment.
+                 "wall_vs_max_rounds": float(np.median(
+                     [w / max(r_, e) for w, r_, e in zip(walls, renders, encodes,
+                                                      strict=True)])),
                  # No overlap at all: what a machine whose cores the renderer already
                  # fills (llvmpipe on 2 cores) can at best approach.
                  "serial_vs_max": (render_only + encode_only) / max(render_only, encode_only)})

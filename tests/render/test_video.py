@@ -111,3 +111,54 @@ def test_render_says_when_gpu_motion_falls_back(tmp_path, gl, capsys, monkeypatc
     assert lines == ["note: GPU motion cannot pose this rig (a test rig); used CPU motion"]
     assert main([*args, "--motion", "cpu"]) == 0  # asked for: nothing to say
     assert "note:" not in capsys.readouterr().out
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(d.name))
+    return kids
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SCHED_BATCH is Linux's")
+def test_encoder_runs_batch_and_the_caller_does_not(tmp_path):
+    before = set(_children(os.getpid()))
+    frame = np.zeros((360, 640, 3), np.uint8)
+    with open_sink(tmp_path / "b.mp4", (640, 360), 10) as sink:
+        for _ in range(4):
+            sink.write(frame)
+        time.sleep(0.5)  # ffmpeg has read the frames and started its encoder threads
+        ffmpeg = [p for p in _children(os.getpid()) if p not in before]
+        assert len(ffmpeg) == 1
+        tids = [int(t.name) for t in Path(f"/proc/{ffmpeg[0]}/task").iterdir()]
+        assert len(tids) > 1  # x264 and ffmpeg's own threads, not just the main one
+        assert {os.sched_getscheduler(t) for t in tids} == {os.SCHED_BATCH}
+        # Only the writer thread changed: the caller's threads (the renderer's) did not.
+        assert os.sched_getscheduler(0) == os.SCHED_OTHER
+        sink.write(frame)
+    assert imageio.get_reader(tmp_path / "b.mp4").count_frames() == 5
+
+
+def test_encoder_that_cannot_start_is_an_error_and_writes_nothing(tmp_path, monkeypatch):
+    import imageio_ffmpeg
+
+    from leafwind.errors import ExportError
+
+    def broken(*args, **kwargs):
+        raise OSError(2, "No such file or directory")
+        yield  # a generator, like imageio_ffmpeg.write_frames
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", broken)
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    with pytest.raises(ExportError, match=r"cannot write .*v\.mp4.*No such file"):
+        with open_sink(out, (32, 32), 10):
+            pass
+    assert out.read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]

@@ -120,17 +120,65 @@ class FrameSink:
         self.count += 1
 
 
-class _Threaded:
-    """Feed a blocking writer from a thread, so rendering and encoding overlap."""
+def _yield_on_wakeup() -> None:
+    """Put the calling thread, and any process it starts, in ``SCHED_BATCH`` (Linux).
 
-    def __init__(self, write: Any, depth: int = 3) -> None:
+    A batch thread keeps its full share of the CPU (same weight as any other, so a busy
+    machine never starves the encoder) but does not preempt others when it wakes up:
+    when the renderer itself runs on the CPU (llvmpipe), its threads run on when the
+    encoder wakes, instead of waiting for the one that was preempted mid-tile. Measured
+    on 2 cores with llvmpipe, that takes the job from about 1.19 to 1.10 times the
+    render alone (``bench_render``). The policy is per thread and inherited by a child
+    process and its threads, so the thread that starts ffmpeg sets it on itself first.
+    Elsewhere, or where the call is refused, nothing changes.
+    """
+    setter = getattr(os, "sched_setscheduler", None)
+    batch = getattr(os, "SCHED_BATCH", None)
+    if setter is None or batch is None:
+        return
+    with contextlib.suppress(OSError):
+        setter(0, batch, os.sched_param(0))
+
+
+class _Threaded:
+    """Feed a blocking writer from a thread, so rendering and encoding overlap.
+
+    ``start()`` (which may start the encoder process) runs first in that thread, after
+    the thread has lowered its wake-up priority (:func:`_yield_on_wakeup`), so the
+    encoder inherits it; its exception, if any, is raised here in the caller's thread.
+    """
+
+    def __init__(self, write: Any, start: Any = None, depth: int = 3) -> None:
         self._q: queue.Queue = queue.Queue(maxsize=depth)
         self._write = write
+        self._start = start
         self._error: BaseException | None = None
+        self._start_error: BaseException | None = None
+        self._ready = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
         self._t.start()
+        try:
+            self._ready.wait()
+        except BaseException:
+            # Ctrl-C while the encoder starts: let the start finish, so the caller can
+            # stop what it started, then stop the thread.
+            self._ready.wait()
+            self._q.put(None)
+            raise
+        if self._start_error is not None:
+            self._t.join()
+            raise self._start_error
 
     def _run(self) -> None:
+        _yield_on_wakeup()
+        try:
+            if self._start is not None:
+                self._start()
+        except BaseException as exc:  # raised in __init__
+            self._start_error = exc
+            return
+        finally:
+            self._ready.set()
         while True:
             item = self._q.get()
             if item is None:
@@ -183,8 +231,14 @@ def _ffmpeg(tmp: Path, size: tuple[int, int], fps: float, *, codec: str,
                           "ffmpeg_log_level": "error", "quality": None,
                           "pix_fmt_out": pix_fmt_out}
     gen = imageio_ffmpeg.write_frames(str(tmp), size, fps=fps, **kw)
-    gen.send(None)
-    worker = _Threaded(lambda f: gen.send(f))
+    try:
+        # ffmpeg starts on the generator's first send, in the writer thread (see
+        # _Threaded): it inherits that thread's scheduling policy.
+        worker = _Threaded(lambda f: gen.send(f), start=lambda: gen.send(None))
+    except BaseException:
+        with _quiet_imageio():
+            gen.close()  # stops ffmpeg if it had started
+        raise
     ok = False
     try:
         yield FrameSink(lambda f: worker.put(_check_frame(f, size)), size, fps)
