@@ -12,11 +12,7 @@ Not one of ``python -m bench``'s suites: on a CPU renderer (llvmpipe) 10^6 leave
 seconds a frame. Run it where a GPU is, e.g.::
 
     python -m bench.gpu_fps --json out/gpu_fps.json
-    python -m bench.gpu_fps --leaves 1000 --frames 3 --quality draft   # a check anywhere
-
-On llvmpipe use ``--quality draft`` (no MSAA): with 4x MSAA, canopies hit a driver slow
-path where single frames take seconds to minutes (Mesa 22.3; see the render issue's
-notes), so the default ``normal`` is for GPU machines.
+    python -m bench.gpu_fps --leaves 1000 --frames 3   # a quick check anywhere
 """
 
 from __future__ import annotations

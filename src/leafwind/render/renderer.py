@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from leafwind.errors import RenderError
 from leafwind.render import shaders as S
 from leafwind.render.camera import Camera, frame_bounds, mat_look_at, mat_ortho
-from leafwind.render.context import create_context
+from leafwind.render.context import create_context, renderer_name
 
 __all__ = ["MOTIONS", "Look", "Renderer", "scene_bounds"]
 
@@ -47,6 +47,24 @@ class Look:
     #: widens with the distance from the occluder (PCSS); 0: a fixed-width soft edge.
     shadow_softness: float = 0.03
     curl: float = 0.25            # lamina curl along the midrib, rad
+
+
+#: Renderer strings of Mesa's software rasterisers.
+_SOFTWARE = ("llvmpipe", "softpipe", "swrast")
+
+
+def leaf_anisotropy(gl_renderer: str, samples: int) -> float:
+    """The leaf textures' anisotropic filtering for a driver and an MSAA sample count.
+
+    8 (sharp leaves seen edge-on), except with MSAA on a software rasteriser: there Mesa's
+    llvmpipe (22.3 measured) can spend seconds to minutes on one draw when depth-tested,
+    sub-pixel-thin triangles (a distant twig, a leaf edge-on) sample an anisotropic texture
+    (a 3000-leaf canopy's 4x-MSAA frame at 640x360: 72 s, 0.28 s with anisotropy off; one
+    twig tube 0.004 px thick: 88 s against 0.18 s). Without MSAA it is not hit, and
+    hardware GPUs filter anisotropically at no cost.
+    """
+    software = any(name in gl_renderer.lower() for name in _SOFTWARE)
+    return 1.0 if software and samples > 1 else 8.0
 
 
 def _mat_cols(m: NDArray) -> NDArray[np.float32]:
@@ -147,6 +165,9 @@ class Renderer:
         self.ctx = create_context() if ctx is None else ctx
         ctx = self.ctx
         self.samples = max(0, min(int(samples), int(ctx.max_samples))) if samples > 1 else 0
+        #: The leaf textures' anisotropic filtering: 8, or 1 (none) with MSAA on a software
+        #: rasteriser (see :func:`leaf_anisotropy`).
+        self.anisotropy = leaf_anisotropy(renderer_name(ctx), self.samples)
         self.shadows = bool(shadows)
         self.stats = _Stats()
         self._wanted_motion = motion
@@ -264,7 +285,7 @@ class Renderer:
         tex = self.ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
         tex.build_mipmaps()
         tex.filter = (self._mgl().LINEAR_MIPMAP_LINEAR, self._mgl().LINEAR)
-        tex.anisotropy = 8.0
+        tex.anisotropy = self.anisotropy
         tex.repeat_x = tex.repeat_y = False
         return tex
 
