@@ -126,9 +126,10 @@ def _yield_on_wakeup() -> None:
     A batch thread keeps its full share of the CPU (same weight as any other, so a busy
     machine never starves the encoder) but does not preempt others when it wakes up:
     when the renderer itself runs on the CPU (llvmpipe), its threads run on when the
-    encoder wakes, instead of waiting for the one that was preempted mid-tile. Measured
-    on 2 cores with llvmpipe, that takes the job from about 1.19 to 1.10 times the
-    render alone (``bench_render``). The policy is per thread and inherited by a child
+    encoder wakes, instead of a frame waiting for a rasteriser thread the encoder had
+    preempted. On 2 cores with llvmpipe that took the demo job from 1.19 to 1.10 times
+    the render alone (medians of six interleaved rounds; ``bench_render``'s ``demo_job``
+    row keeps measuring it). The policy is per thread and inherited by a child
     process and its threads, so the thread that starts ffmpeg sets it on itself first.
     Elsewhere, or where the call is refused, nothing changes.
     """
