@@ -47,28 +47,34 @@ def measure(n: int, size: tuple[int, int], frames: int, quality: str, ctx) -> di
     build_scene = time.perf_counter() - a
     out: dict = {"leaves": n, "size": f"{size[0]}x{size[1]}", "quality": quality,
                  "samples": samples, "scene_s": build_scene}
-    rs = {}
-    for motion in ("gpu", "cpu"):
-        a = time.perf_counter()
-        rs[motion] = Renderer(sc, size=size, samples=samples, shadow_size=shadow,
-                              detail=detail, ctx=ctx, motion=motion)
-        rs[motion].render(0.0)  # first frame: shader compile, uploads
-        ctx.finish()
-        out[f"setup_{motion}_s"] = time.perf_counter() - a
-    out["triangles"] = rs["gpu"].triangles_per_frame
-    out["lod_leaves"] = rs["gpu"].stats.lod_leaves
-    times: dict[str, list[float]] = {f"{m}_{k}": [] for m in rs for k in ("draw", "read")}
-    for i in range(frames + 2):  # the first two rounds warm up
-        t = (i + 1) / 30
-        for m, r in rs.items():  # interleaved: drift falls on both alike
-            times[f"{m}_draw"].append(_frame_seconds(r, t, read=False))
-            times[f"{m}_read"].append(_frame_seconds(r, t + 0.5 / 30, read=True))
-    for k, v in times.items():
-        out[f"fps_{k}"] = 1.0 / float(np.median(v[2:]))
-    out["gpu_vs_cpu_motion_draw"] = out["fps_gpu_draw"] / out["fps_cpu_draw"]
-    out["gpu_vs_cpu_motion_read"] = out["fps_gpu_read"] / out["fps_cpu_read"]
-    for r in rs.values():
-        r.release()
+    rs: dict = {}
+    try:
+        for motion in ("gpu", "cpu"):
+            a = time.perf_counter()
+            rs[motion] = Renderer(sc, size=size, samples=samples, shadow_size=shadow,
+                                  detail=detail, ctx=ctx, motion=motion)
+            rs[motion].render(0.0)  # first frame: shader compile, uploads
+            ctx.finish()
+            out[f"setup_{motion}_s"] = time.perf_counter() - a
+        # Where GPU motion fell back to the CPU, the ratio would compare CPU with CPU.
+        out["gpu_motion_used"] = rs["gpu"].motion_used
+        out["triangles"] = rs["gpu"].triangles_per_frame
+        out["lod_leaves"] = rs["gpu"].stats.lod_leaves
+        times: dict[str, list[float]] = {f"{m}_{k}": [] for m in rs for k in ("draw", "read")}
+        order = list(rs)
+        for i in range(frames + 2):  # the first two rounds warm up
+            t = (i + 1) / 30
+            for m in order:  # interleaved: drift falls on both alike
+                times[f"{m}_draw"].append(_frame_seconds(rs[m], t, read=False))
+                times[f"{m}_read"].append(_frame_seconds(rs[m], t + 0.5 / 30, read=True))
+            order.reverse()  # and neither always goes first
+        for k, v in times.items():
+            out[f"fps_{k}"] = 1.0 / float(np.median(v[2:]))
+        out["gpu_vs_cpu_motion_draw"] = out["fps_gpu_draw"] / out["fps_cpu_draw"]
+        out["gpu_vs_cpu_motion_read"] = out["fps_gpu_read"] / out["fps_cpu_read"]
+    finally:
+        for r in rs.values():
+            r.release()
     return out
 
 
@@ -87,6 +93,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quality", default="normal", choices=("draft", "normal", "high"))
     ap.add_argument("--json", help="also write the rows here")
     args = ap.parse_args(argv)
+    if args.frames < 1:
+        ap.error(f"--frames must be at least 1, got {args.frames}")
+    if any(n < 1 for n in args.leaves):
+        ap.error(f"--leaves must be at least 1 each, got {args.leaves}")
     size = parse_size(args.size)
     console = Console()
     ctx = create_context()

@@ -339,6 +339,7 @@ def test_fade_never_reaches_back_past_a_cpu_motion_scene(gl, scene):
     ("llvmpipe (LLVM 15.0.6, 256 bits)", 4, 1.0),
     ("llvmpipe (LLVM 15.0.6, 256 bits)", 0, 8.0),
     ("softpipe", 8, 1.0),
+    ("Software Rasterizer", 4, 1.0),
     ("NVIDIA H100 80GB HBM3/PCIe/SSE2", 4, 8.0),
     ("AMD Radeon RX 7900 XTX (radeonsi, navi31, LLVM 17.0.6, DRM 3.54)", 4, 8.0),
 ])
@@ -350,10 +351,16 @@ def test_leaf_anisotropy_is_off_only_with_msaa_on_software(driver, samples, want
 
 def test_leaf_textures_use_the_renderers_anisotropy(gl, scene):
     from leafwind.render.context import renderer_name
+    from leafwind.render.renderer import leaf_anisotropy
 
+    seen = set()
     for samples in (0, 4):
         r = Renderer(scene, size=(32, 24), ctx=gl, samples=samples, shadow_size=256)
-        software = "llvmpipe" in renderer_name(gl).lower()
-        assert r.anisotropy == (1.0 if software and r.samples else 8.0)
-        assert r._texture.anisotropy == pytest.approx(r.anisotropy)
+        assert r.anisotropy == leaf_anisotropy(renderer_name(gl), r.samples)
+        for tex in (r._texture, r._texture_lower):
+            if tex is not None:
+                assert tex.anisotropy == pytest.approx(r.anisotropy)
+        seen.add(r.anisotropy)
         r.release()
+    if "llvmpipe" in renderer_name(gl).lower():  # CI: both settings were exercised
+        assert seen == {1.0, 8.0}

@@ -129,18 +129,30 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SCHED_BATCH is Linux's")
 def test_encoder_runs_batch_and_the_caller_does_not(tmp_path):
     before = set(_children(os.getpid()))
+    caller = os.sched_getscheduler(0)
     frame = np.zeros((360, 640, 3), np.uint8)
     with open_sink(tmp_path / "b.mp4", (640, 360), 10) as sink:
         for _ in range(4):
             sink.write(frame)
-        time.sleep(0.5)  # ffmpeg has read the frames and started its encoder threads
         ffmpeg = [p for p in _children(os.getpid()) if p not in before]
         assert len(ffmpeg) == 1
-        tids = [int(t.name) for t in Path(f"/proc/{ffmpeg[0]}/task").iterdir()]
-        assert len(tids) > 1  # x264 and ffmpeg's own threads, not just the main one
-        assert {os.sched_getscheduler(t) for t in tids} == {os.SCHED_BATCH}
+        # Wait (bounded) until ffmpeg has read the frames and started its encoder threads.
+        deadline = time.time() + 20
+        policies: dict[int, int] = {}
+        while time.time() < deadline:
+            policies = {}
+            for t in Path(f"/proc/{ffmpeg[0]}/task").iterdir():
+                try:
+                    policies[int(t.name)] = os.sched_getscheduler(int(t.name))
+                except ProcessLookupError:  # a thread that just ended
+                    continue
+            if len(policies) > 1:
+                break
+            time.sleep(0.05)
+        assert len(policies) > 1  # x264 and ffmpeg's own threads, not just the main one
+        assert set(policies.values()) == {os.SCHED_BATCH}
         # Only the writer thread changed: the caller's threads (the renderer's) did not.
-        assert os.sched_getscheduler(0) == os.SCHED_OTHER
+        assert os.sched_getscheduler(0) == caller != os.SCHED_BATCH
         sink.write(frame)
     assert imageio.get_reader(tmp_path / "b.mp4").count_frames() == 5
 

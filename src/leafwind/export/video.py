@@ -157,13 +157,16 @@ class _Threaded:
         self._start_error: BaseException | None = None
         self._ready = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
-        self._t.start()
         try:
+            self._t.start()
             self._ready.wait()
         except BaseException:
-            # Ctrl-C while the encoder starts: let the start finish, so the caller can
-            # stop what it started, then stop the thread.
-            self._ready.wait()
+            # Ctrl-C while the encoder starts: let the start finish (through any further
+            # Ctrl-C: it takes milliseconds), so the caller can stop what it started,
+            # then stop the thread.
+            while self._t.ident is not None and not self._ready.is_set():
+                with contextlib.suppress(BaseException):
+                    self._ready.wait()
             self._q.put(None)
             raise
         if self._start_error is not None:
@@ -171,8 +174,8 @@ class _Threaded:
             raise self._start_error
 
     def _run(self) -> None:
-        _yield_on_wakeup()
         try:
+            _yield_on_wakeup()
             if self._start is not None:
                 self._start()
         except BaseException as exc:  # raised in __init__
@@ -237,8 +240,9 @@ def _ffmpeg(tmp: Path, size: tuple[int, int], fps: float, *, codec: str,
         # _Threaded): it inherits that thread's scheduling policy.
         worker = _Threaded(lambda f: gen.send(f), start=lambda: gen.send(None))
     except BaseException:
-        with _quiet_imageio():
-            gen.close()  # stops ffmpeg if it had started
+        # Stops ffmpeg if it had started; never replaces the error that got us here.
+        with _quiet_imageio(), contextlib.suppress(Exception):
+            gen.close()
         raise
     ok = False
     try:

@@ -50,7 +50,7 @@ class Look:
 
 
 #: Renderer strings of Mesa's software rasterisers.
-_SOFTWARE = ("llvmpipe", "softpipe", "swrast")
+_SOFTWARE = ("llvmpipe", "softpipe", "swrast", "software rasterizer")
 
 
 def leaf_anisotropy(gl_renderer: str, samples: int) -> float:
