@@ -359,15 +359,18 @@ class Renderer:
         return self.ctx.vertex_array(prog, content, index_buffer=m.ibo, index_element_size=4,
                                      skip_errors=True)
 
+    def _zero_sizes(self, n: int) -> Any:
+        """A buffer of ``n`` zero ``i_size`` rows (at least one): the leaves' sizes."""
+        return self.ctx.buffer(np.zeros((max(n, 1), 4), np.float32).tobytes())
+
     def _setup_cpu(self, size: NDArray) -> None:
         ctx = self.ctx
         nf, nl, nb = len(self._full_idx), len(self._lod_idx), len(self.rig.branches)
-        zeros = lambda n: ctx.buffer(np.zeros((max(n, 1), 4), np.float32).tobytes())  # noqa: E731
         self._dyn = {
             "full": ctx.buffer(reserve=max(nf, 1) * 64), "lod": ctx.buffer(reserve=max(nl, 1) * 64),
             "pet": ctx.buffer(reserve=max(nf, 1) * 64), "branch": ctx.buffer(reserve=nb * 64),
         }
-        zf, zl = zeros(nf), zeros(nl)
+        zf, zl = self._zero_sizes(nf), self._zero_sizes(nl)
         bsize = ctx.buffer(size.tobytes())
         # Released by update_scene even where no draw uses them (no far or no near leaves).
         self._inst_bufs += [zf, zl, bsize]
@@ -533,7 +536,7 @@ class Renderer:
                                              "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
                                    skip_errors=True)
             self._pose_passes.append((p_twig, vao, out, nt))
-            self._inst_bufs += [twig_buf, out]
+            self._inst_bufs.append(out)
         self._twig_tex = ctx.texture((4 * per_row, rows_tw), 4, dtype="f4")
         self._twig_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
         for key, cnt in (("full", nf), ("lod", nl)):
@@ -543,8 +546,7 @@ class Renderer:
                                        skip_errors=True)
                 self._pose_passes.append((p_leaf, vao, out, cnt))
                 self._inst_bufs += [bufs[key], out]
-        zeros = lambda k: ctx.buffer(np.zeros((max(k, 1), 4), np.float32).tobytes())  # noqa: E731
-        zf, zl = zeros(nf), zeros(nl)
+        zf, zl = self._zero_sizes(nf), self._zero_sizes(nl)
         tsize_buf = ctx.buffer(np.ascontiguousarray(size[tw_idx] if nt else size[:1]).tobytes())
         # Released by update_scene even where no draw or pass uses them (no far or no near
         # leaves, no structural branches, no twigs).
