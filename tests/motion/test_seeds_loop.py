@@ -89,7 +89,7 @@ def test_looping_rig_repeats_after_the_duration(name, duration):
     wind = Wind.preset("fresh-breeze", sync=0.4)  # gust, sync and a wind-scaled period
     rig = build_rig(LAYOUTS[name](), wind=wind, rng=0, loop=duration)
     drives = list(rig.leaves.drives) + list(rig.branches.drives)
-    periods = {ch.period for d in drives for ch in (*d.bank, d.gust, d.common) if ch}
+    periods = {ch.period for d in drives for ch in (*d.bank, *d.gust_lattice, d.common) if ch}
     for p in periods:
         assert abs(duration / p - round(duration / p)) < 1e-12
     t = np.linspace(0.0, duration, 97) + 0.013

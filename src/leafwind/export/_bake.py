@@ -87,7 +87,7 @@ def loop_periods(rig: Any) -> list[float]:
     drives = list(rig.leaves.drives) + list(rig.branches.drives or ())
     periods: set[float] = set()
     for d in drives:
-        for ch in (*d.bank, d.gust, d.common):
+        for ch in (*d.bank, *d.gust_lattice, d.common):
             if ch is not None:
                 periods.add(float(ch.cycle))
     return sorted(periods)
@@ -220,12 +220,10 @@ def _bake_branches(rig: Any, times: NDArray[np.float64],
 
 def _leaf_subset(leaves: Any, lo: int, hi: int) -> Any:
     """The leaves ``lo:hi`` of a LeafSet as a LeafSet of their own (same noise, same maths)."""
-    from leafwind.motion import ChannelDrive, LeafSet
+    from leafwind.motion import LeafSet
 
     sl = slice(lo, hi)
-    drives = tuple(ChannelDrive(d.bank, d.index[sl], d.offset[sl], gust=d.gust,
-                                gust_weight=d.gust_weight, delay=d.delay[sl], common=d.common,
-                                common_weight=d.common_weight) for d in leaves.drives)
+    drives = tuple(d.take(np.arange(lo, hi)) for d in leaves.drives)
     return LeafSet(wx=leaves.wx[sl], wy=leaves.wy[sl], wr=leaves.wr[sl], dx=leaves.dx[sl],
                    dy=leaves.dy[sl], a=leaves.a[sl], drives=drives)
 

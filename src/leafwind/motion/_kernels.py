@@ -1,11 +1,11 @@
 """Compiled kernels of the world-pose update (numba), used by :mod:`.engine`.
 
 One fused loop over leaves × frames: per leaf-frame the three noise drives are read (own
-bank channel and travelling gust as cubic gathers with the mixing weights folded into the
-coefficients, plus the per-frame common term), eqs. (9)-(13) applied, the three axis
-rotations applied to the attachment's columns, the result composed with the branch's
-world pose and the 4×4 written straight into the output; no temporaries. The branches
-get the same treatment (sway, then the hierarchy in parent-first order).
+bank channel and the gust field's two lattice nodes as cubic gathers with the mixing
+weights folded into the coefficients, plus the per-frame common term), eqs. (9)-(13)
+applied, the three axis rotations applied to the attachment's columns, the result
+composed with the branch's world pose and the 4×4 written straight into the output; no
+temporaries. The branches get the same treatment (sway, then the hierarchy in parent-first order).
 
 sin/cos are evaluated together by a Cody–Waite reduction to [−π/4, π/4] and fdlibm's
 kernel polynomials (error below 2 ulp for the bounded angles here; ``math.sin``/``cos``
@@ -66,6 +66,14 @@ def _cubic(coef, base, mask, size, pow2, u):  # pragma: no cover - compiled by n
     return ((coef[j, 3] * f + coef[j, 2]) * f + coef[j, 1]) * f + coef[j, 0]
 
 
+def _gust(coef, b0, b1, w0, w1, mask, size, pow2, u):  # pragma: no cover - numba
+    """The gust field's blend of its two lattice nodes (segment tables ``b0``, ``b1``)."""
+    v = w0 * _cubic(coef, b0, mask, size, pow2, u)
+    if w1 > 0.0:
+        v += w1 * _cubic(coef, b1, mask, size, pow2, u)
+    return v
+
+
 _BLK = 128  # leaf-frames per block: the angles of a block live in a small L1 scratch
 
 
@@ -95,12 +103,13 @@ def _sincos_block(x, s, c, m):  # pragma: no cover - compiled by numba
         c[j] = -c0 if (q == 1.0) | (q == 2.0) else c0
 
 
-def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff, has_gust,
-            common, pow2, amp, att, bidx, bw, out):  # pragma: no cover - compiled by numba
+def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
+            has_gust, common, pow2, amp, att, bidx, bw, out):  # pragma: no cover - numba
     """World poses of leaves ``lo:hi`` into ``out`` (L, T, 4, 4).
 
     Per axis k (X, Y, R): own read ``coef[base[k, i] + seg]`` at ``t·rate[k, i] + off[k, i]``
-    (samples), gust read (if ``has_gust[k]``) at ``t·grate[k] + goff[k, i]``, plus
+    (samples), the gust field (if ``has_gust[k]``: nodes ``gbase[k, :, i]`` blended by
+    ``gmix[k, :, i]``) at ``t·grate[k] + goff[k, i]``, plus
     ``common[k, f]``. ``amp`` (6, L): WX WY WR DX DY a. ``att`` (L, 12): attachment rows
     0-2. ``bw`` (B, T, 12): branch world rows 0-2.
 
@@ -116,7 +125,6 @@ def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, gof
     cs = np.zeros(3 * blk)
     disp = np.zeros(2 * blk)
     gx, gy, gr = has_gust[0], has_gust[1], has_gust[2]
-    gbx, gby, gbr = gbase[0], gbase[1], gbase[2]
     gzx, gzy, gzr = gsize[0], gsize[1], gsize[2]
     gmx, gmy, gmr = gzx - 1, gzy - 1, gzr - 1
     grx, gry, grr = grate[0], grate[1], grate[2]
@@ -138,6 +146,8 @@ def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, gof
             rx, ry, rr = rate[0, i], rate[1, i], rate[2, i]
             ox, oy, orr = off[0, i], off[1, i], off[2, i]
             gox, goy, gor = goff[0, i], goff[1, i], goff[2, i]
+            gbx, gby, gbr = gbase[0, :, i], gbase[1, :, i], gbase[2, :, i]
+            gwx, gwy, gwr = gmix[0, :, i], gmix[1, :, i], gmix[2, :, i]
             wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
             dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
             for ff in range(f, fe):
@@ -146,11 +156,14 @@ def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, gof
                 ny = _cubic(coef, by0, my, zy, pow2, t * ry + oy) + common[1, ff]
                 nr = _cubic(coef, br0, mr, zr, pow2, t * rr + orr) + common[2, ff]
                 if gx:
-                    nx += _cubic(coef, gbx, gmx, gzx, pow2, t * grx + gox)
+                    nx += _gust(coef, gbx[0], gbx[1], gwx[0], gwx[1], gmx, gzx, pow2,
+                                t * grx + gox)
                 if gy:
-                    ny += _cubic(coef, gby, gmy, gzy, pow2, t * gry + goy)
+                    ny += _gust(coef, gby[0], gby[1], gwy[0], gwy[1], gmy, gzy, pow2,
+                                t * gry + goy)
                 if gr:
-                    nr += _cubic(coef, gbr, gmr, gzr, pow2, t * grr + gor)
+                    nr += _gust(coef, gbr[0], gbr[1], gwr[0], gwr[1], gmr, gzr, pow2,
+                                t * grr + gor)
                 jj = j + ff - f
                 thx = wx * nx                        # (9)
                 ang[jj] = wy * ny                    # (10)
@@ -228,7 +241,7 @@ def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, gof
 
 
 def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff,
-                 has_gust, common, pow2, amp, att, bidx, bw, io, fo, noise, angles, disp,
+                 gmix, has_gust, common, pow2, amp, att, bidx, bw, io, fo, noise, angles, disp,
                  local, world, has_base, bases):  # pragma: no cover - compiled by numba
     """Every array of :class:`~leafwind.motion.Poses` for leaves ``lo:hi``, written at
     rows ``i - io`` and frames ``fo + f`` of the outputs: ``noise`` (L', 3, T'), ``angles``
@@ -247,7 +260,6 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
     cs = np.zeros(3 * blk)
     dsp = np.zeros(2 * blk)
     gx, gy, gr = has_gust[0], has_gust[1], has_gust[2]
-    gbx, gby, gbr = gbase[0], gbase[1], gbase[2]
     gzx, gzy, gzr = gsize[0], gsize[1], gsize[2]
     gmx, gmy, gmr = gzx - 1, gzy - 1, gzr - 1
     grx, gry, grr = grate[0], grate[1], grate[2]
@@ -268,6 +280,8 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
             rx, ry, rr = rate[0, i], rate[1, i], rate[2, i]
             ox, oy, orr = off[0, i], off[1, i], off[2, i]
             gox, goy, gor = goff[0, i], goff[1, i], goff[2, i]
+            gbx, gby, gbr = gbase[0, :, i], gbase[1, :, i], gbase[2, :, i]
+            gwx, gwy, gwr = gmix[0, :, i], gmix[1, :, i], gmix[2, :, i]
             wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
             dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
             nz = noise[i - io]
@@ -279,11 +293,14 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
                 ny = _cubic(coef, by0, my, zy, pow2, t * ry + oy) + common[1, ff]
                 nr = _cubic(coef, br0, mr, zr, pow2, t * rr + orr) + common[2, ff]
                 if gx:
-                    nx += _cubic(coef, gbx, gmx, gzx, pow2, t * grx + gox)
+                    nx += _gust(coef, gbx[0], gbx[1], gwx[0], gwx[1], gmx, gzx, pow2,
+                                t * grx + gox)
                 if gy:
-                    ny += _cubic(coef, gby, gmy, gzy, pow2, t * gry + goy)
+                    ny += _gust(coef, gby[0], gby[1], gwy[0], gwy[1], gmy, gzy, pow2,
+                                t * gry + goy)
                 if gr:
-                    nr += _cubic(coef, gbr, gmr, gzr, pow2, t * grr + gor)
+                    nr += _gust(coef, gbr[0], gbr[1], gwr[0], gwr[1], gmr, gzr, pow2,
+                                t * grr + gor)
                 jj = j + ff - f
                 g = fo + ff
                 nz[0, g] = nx
@@ -374,8 +391,8 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
         done += m
 
 
-def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, has_gust,
-              common, pow2, amp, rest, parent, out):  # pragma: no cover - compiled by numba
+def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
+              has_gust, common, pow2, amp, rest, parent, out):  # pragma: no cover - numba
     """World poses of every branch, ``out`` (B, T, 12): rest · R_Y(φY) · R_X(φX), composed
     with the parent's (parents come first). Axis 0 = X sway, 1 = Y; ``amp`` (2, B)."""
     nb = parent.size
@@ -392,11 +409,13 @@ def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, has
             ny = _cubic(coef, base[1, b], size[1, b] - 1, size[1, b], pow2,
                         t * rate[1, b] + off[1, b]) + common[1, f]
             if has_gust[0]:
-                nx += _cubic(coef, gbase[0], gsize[0] - 1, gsize[0], pow2,
-                             t * grate[0] + goff[0, b])
+                nx += _gust(coef, gbase[0, 0, b], gbase[0, 1, b], gmix[0, 0, b],
+                            gmix[0, 1, b], gsize[0] - 1, gsize[0], pow2,
+                            t * grate[0] + goff[0, b])
             if has_gust[1]:
-                ny += _cubic(coef, gbase[1], gsize[1] - 1, gsize[1], pow2,
-                             t * grate[1] + goff[1, b])
+                ny += _gust(coef, gbase[1, 0, b], gbase[1, 1, b], gmix[1, 0, b],
+                            gmix[1, 1, b], gsize[1] - 1, gsize[1], pow2,
+                            t * grate[1] + goff[1, b])
             sy_, cy_ = _sincos(amp[1, b] * ny)
             sx_, cx_ = _sincos(amp[0, b] * nx)
             m00 = a00 * cy_ - a02 * sy_
@@ -513,8 +532,8 @@ def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
         s[i], c[i] = _sincos(x[i])
 
 
-_HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_sincos_block": _sincos_block,
-            "_quat": _quat}
+_HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_gust": _gust,
+            "_sincos_block": _sincos_block, "_quat": _quat}
 def _build(numba):
     opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the

@@ -100,11 +100,40 @@ class _Read:
         return acc
 
 
+class _GustRead:
+    """``g · [(1 − f_i)·G_node[i] + f_i·G_node[i]+1](t − delay[i])``: the gust field."""
+
+    def __init__(self, drive: Any, g: float) -> None:
+        lat, k = drive.gust_lattice, len(drive.gust_lattice)
+        w0, w1 = 1.0 - drive.gust_frac, drive.gust_frac
+        self.lower = _Read(lat, drive.gust_node, -drive.delay, g)
+        self.w0 = None if k == 1 else w0
+        self.upper = None
+        if k > 1 and np.any(w1 > 0.0):
+            self.upper = _Read(lat, (drive.gust_node + 1) % k, -drive.delay, g)
+            self.w1 = w1
+
+    def add(self, sl: slice, t: NDArray, acc: NDArray | None) -> NDArray:
+        if self.w0 is None:  # one channel: the old travelling gust
+            return self.lower.add(sl, t, acc)
+        v = self.lower.add(sl, t, None)
+        v *= self.w0[None, sl]
+        if self.upper is not None:
+            u = self.upper.add(sl, t, None)
+            u *= self.w1[None, sl]
+            v += u
+        if acc is None:
+            return v
+        acc += v
+        return acc
+
+
 class DriveReader:
     """A :class:`~leafwind.motion.leaf.ChannelDrive` compiled to cubic gathers.
 
     ``N = (1 − g)(1 − s)·own + g·gust + (1 − g)·s·common``: the drive's convex mix with the
-    weights folded into each read's coefficients.
+    weights folded into each read's coefficients (the gust field's per-leaf blend
+    weights applied after its two reads).
     """
 
     def __init__(self, drive: Any) -> None:
@@ -115,8 +144,7 @@ class DriveReader:
         if w_own > 0.0:
             self.reads.append(_Read(drive.bank, drive.index, drive.offset, w_own))
         if g > 0.0:
-            self.reads.append(_Read((drive.gust,), np.zeros(n, dtype=np.intp),
-                                    -drive.delay, g))
+            self.reads.append(_GustRead(drive, g))
         self.common = drive.common if s > 0.0 else None
         self.w_common = (1.0 - g) * s
         if not self.reads:  # s = 1 with no gust: the common channel alone
@@ -190,8 +218,10 @@ class _PackedDrives:
 
     Per axis ``k`` and leaf ``i``: ``base[k, i]``, ``size[k, i]`` (the segment table of its
     bank channel inside ``coef``), ``rate[k, i]`` (samples/s) and ``off[k, i]`` (samples);
-    the gust's ``gbase[k]``, ``gsize[k]``, ``grate[k]`` and per-leaf ``goff[k, i]``. The
-    mixing weights are folded into the coefficients, as in :class:`DriveReader`.
+    the gust's ``gsize[k]``, ``grate[k]`` (its lattice's channels are alike) and per
+    leaf ``goff[k, i]``, the segment tables of its two lattice nodes ``gbase[k, 0:2, i]``
+    and their blend weights ``gmix[k, 0:2, i]``. The mixing weights are folded into the
+    coefficients, as in :class:`DriveReader`.
     """
 
     def __init__(self, drives: tuple) -> None:
@@ -213,10 +243,11 @@ class _PackedDrives:
         self.size = np.ones((na, n), dtype=np.int64)
         self.rate = np.zeros((na, n))
         self.off = np.zeros((na, n))
-        self.gbase = np.zeros(na, dtype=np.int64)
+        self.gbase = np.zeros((na, 2, n), dtype=np.int64)
         self.gsize = np.ones(na, dtype=np.int64)
         self.grate = np.zeros(na)
         self.goff = np.zeros((na, n))
+        self.gmix = np.zeros((na, 2, n))
         self.has_gust = np.zeros(na, dtype=np.bool_)
         self.readers = [DriveReader(d) for d in drives]
         sizes_all = []
@@ -234,10 +265,20 @@ class _PackedDrives:
             sizes_all.append(sizes)
             if g > 0.0:
                 self.has_gust[k] = True
-                self.gbase[k] = add(d.gust, g)
-                self.gsize[k] = d.gust.table.shape[-1]
-                self.grate[k] = _channel_rate(d.gust)
-                self.goff[k] = (-d.delay + float(d.gust.phase)) * self.grate[k]
+                lat = d.gust_lattice
+                first = lat[0]
+                if any(ch.table.shape != first.table.shape or ch.phase != first.phase
+                       or _channel_rate(ch) != _channel_rate(first) for ch in lat):
+                    raise MotionError("the gust lattice's channels must be alike "
+                                      "(size, rate, phase)")
+                gstarts = np.array([add(ch, g) for ch in lat], dtype=np.int64)
+                self.gbase[k, 0] = gstarts[d.gust_node]
+                self.gbase[k, 1] = gstarts[(d.gust_node + 1) % len(lat)]
+                self.gmix[k, 0] = 1.0 - d.gust_frac
+                self.gmix[k, 1] = d.gust_frac
+                self.gsize[k] = first.table.shape[-1]
+                self.grate[k] = _channel_rate(first)
+                self.goff[k] = (-d.delay + float(first.phase)) * self.grate[k]
                 sizes_all.append(self.gsize[k:k + 1])
         self.coef = np.ascontiguousarray(np.concatenate(tables))
         allsz = np.concatenate(sizes_all)
@@ -254,7 +295,7 @@ class _PackedDrives:
 
     def args(self, t: NDArray) -> tuple:
         return (self.coef, self.base, self.size, self.rate, self.off, self.gbase, self.gsize,
-                self.grate, self.goff, self.has_gust, self.common(t), self.pow2)
+                self.grate, self.goff, self.gmix, self.has_gust, self.common(t), self.pow2)
 
 
 class WorldPoseEngine:
@@ -332,9 +373,9 @@ class WorldPoseEngine:
         if self._branch_pack is None:  # no sway: rest frames composed down the tree
             z = np.zeros((2, nb))
             zi = np.zeros((2, nb), dtype=np.int64)
-            args = (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros(2, dtype=np.int64),
-                    np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros(2, dtype=np.bool_),
-                    np.zeros((2, t.size)), True)
+            args = (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros((2, 2, nb), dtype=np.int64),
+                    np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros((2, 2, nb)),
+                    np.zeros(2, dtype=np.bool_), np.zeros((2, t.size)), True)
             amp = z
         else:
             amp = self._bamp

@@ -182,13 +182,17 @@ class ChannelDrive:
     """The noise of one axis for ``L`` leaves (or branches), bounded by 1.
 
     Leaf ``i`` reads channel ``index[i]`` of ``bank`` at time ``t + offset[i]`` (its own
-    flutter), a ``common`` channel at ``t`` shared by all (the sync), and a shared
-    ``gust`` channel at ``t − delay[i]`` (the gust reaching it late by its position along
-    the wind over the speed). They are mixed convexly,
+    flutter), a ``common`` channel at ``t`` shared by all (the sync), and the gust field
+    at ``t − delay[i]`` (the gust reaching it late by its position along the wind over
+    the speed). They are mixed convexly,
 
     ``N = (1 − g)·[(1 − s)·own + s·common] + g·gust``,
 
-    with ``s = common_weight`` and ``g = gust_weight``, so ``|N| ≤ 1`` still holds.
+    with ``s = common_weight`` and ``g = gust_weight``, so ``|N| ≤ 1`` still holds. The
+    gust is a lattice of ``K`` channels across the wind: leaf ``i`` sits between nodes
+    ``n = gust_node[i]`` and ``(n + 1) mod K`` at fraction ``f = gust_frac[i]`` and reads
+    ``gust = (1 − f)·G_n(t − delay[i]) + f·G_(n+1)(t − delay[i])`` (bounded by 1; one
+    channel, ``K = 1``, is the old single travelling gust).
 
     Parameters
     ----------
@@ -199,12 +203,16 @@ class ChannelDrive:
         Which bank channel each leaf reads.
     offset : array_like of float, shape (L,)
         Each leaf's time offset, seconds (added to the channel's own phase).
-    gust : NoiseChannel, optional
-        The shared gust channel.
+    gust : NoiseChannel or sequence of NoiseChannel, optional
+        The gust channel, or the ``K`` nodes of the gust lattice (:mod:`.wind`).
     gust_weight : float
         Mixing weight ``w`` in [0, 1] of the gust.
     delay : array_like of float, shape (L,)
         Gust arrival delay of each leaf, seconds.
+    gust_node : array_like of int, shape (L,), optional
+        The lattice node below each leaf (default 0).
+    gust_frac : array_like of float, shape (L,), optional
+        Each leaf's fraction of the way to the next node, in [0, 1) (default 0).
     common : NoiseChannel, optional
         The channel every leaf shares (read at ``t``, no offset).
     common_weight : float
@@ -232,7 +240,9 @@ class ChannelDrive:
 
     def __init__(self, bank: Any, index: ArrayLike, offset: ArrayLike, *, gust: Any = None,
                  gust_weight: float = 0.0, delay: ArrayLike | None = None,
-                 common: Any = None, common_weight: float = 0.0) -> None:
+                 common: Any = None, common_weight: float = 0.0,
+                 gust_node: ArrayLike | None = None,
+                 gust_frac: ArrayLike | None = None) -> None:
         bank = tuple(bank) if isinstance(bank, list | tuple) else (bank,)
         if not bank:
             raise MotionError("bank must hold at least one noise channel")
@@ -247,7 +257,7 @@ class ChannelDrive:
         self.bank = bank
         self.index = idx.astype(np.intp)
         self.offset = _leaf_array("offset", offset, n)
-        self.gust = gust
+        self._set_gust_lattice(gust, gust_node, gust_frac, n)
         self.gust_weight = check_real("gust_weight", gust_weight, lo=0.0, hi=1.0,
                                       error=MotionError)
         self.delay = _leaf_array("delay", 0.0 if delay is None else delay, n)
@@ -263,6 +273,65 @@ class ChannelDrive:
         self._groups = [order[bounds[k]:bounds[k + 1]] for k in range(len(bank))]
         self._contiguous = bool(np.all(np.diff(self.index) >= 0))
         self._slopes: dict[int, NDArray] = {}
+
+    def _set_gust_lattice(self, gust: Any, node: ArrayLike | None, frac: ArrayLike | None,
+                          n: int) -> None:
+        lattice = () if gust is None else (
+            tuple(gust) if isinstance(gust, list | tuple) else (gust,))
+        if gust is not None and not lattice:
+            raise MotionError("gust must hold at least one noise channel")
+        k = max(1, len(lattice))
+        nd = np.zeros(n, dtype=np.intp) if node is None else np.asarray(node)
+        if nd.shape != (n,) or not np.issubdtype(nd.dtype, np.integer):
+            raise MotionError(param="gust_node", value=f"{nd.dtype} {nd.shape}",
+                              allowed=f"a 1-D int array of shape ({n},)")
+        if nd.size and (nd.min() < 0 or nd.max() >= k):
+            bad = nd.min() if nd.min() < 0 else nd.max()
+            raise MotionError(param="gust_node", value=int(bad), allowed=f"in [0, {k - 1}]")
+        fr = _leaf_array("gust_frac", 0.0 if frac is None else frac, n, lo=0.0)
+        if fr.size and fr.max() >= 1.0:
+            raise MotionError(param="gust_frac", value=float(fr.max()), allowed="< 1")
+        #: The gust lattice's channels (K), the node below each leaf and its fraction;
+        #: ``gust`` is the same tuple (None without a gust).
+        self.gust_lattice: tuple = lattice
+        self.gust: tuple | None = lattice or None
+        self.gust_node = nd.astype(np.intp)
+        self.gust_frac = fr
+        # Per lattice channel: the leaves reading it as their lower node (weight 1 − f)
+        # and as their upper node (weight f > 0).
+        upper = (self.gust_node + 1) % k
+        self._gust_groups = [(np.flatnonzero(self.gust_node == j),
+                              np.flatnonzero((upper == j) & (fr > 0.0))) for j in range(k)]
+
+    def take(self, indices: ArrayLike) -> ChannelDrive:
+        """The same drive for the leaves ``indices`` only (their own reads, delays and
+        places in the gust field kept)."""
+        i = np.asarray(indices, dtype=np.intp)
+        return ChannelDrive(self.bank, self.index[i], self.offset[i],
+                            gust=self.gust_lattice or None, gust_weight=self.gust_weight,
+                            delay=self.delay[i], common=self.common,
+                            common_weight=self.common_weight, gust_node=self.gust_node[i],
+                            gust_frac=self.gust_frac[i])
+
+    def gust_values(self, times: ArrayLike) -> NDArray[np.float64]:
+        """The gust field at each leaf, unweighted: ``(L, T)``, |values| ≤ 1 (zeros
+        without a gust)."""
+        t = np.asarray(times, dtype=np.float64)
+        out = np.zeros((len(self), t.size))
+        if not self.gust_lattice:
+            return out
+        if len(self.gust_lattice) == 1:  # one channel: exactly the old travelling gust
+            return self._eval(self.gust_lattice[0], t[None, :] - self.delay[:, None])
+        w0 = 1.0 - self.gust_frac
+        for j, (lower, upper) in enumerate(self._gust_groups):
+            ch = self.gust_lattice[j]
+            if lower.size:
+                out[lower] += w0[lower, None] * self._eval(
+                    ch, t[None, :] - self.delay[lower, None])
+            if upper.size:
+                out[upper] += self.gust_frac[upper, None] * self._eval(
+                    ch, t[None, :] - self.delay[upper, None])
+        return out
 
     def _eval(self, channel: Any, t: NDArray, out: NDArray | None = None) -> NDArray:
         from leafwind.noise import loop_interp, loop_slopes
@@ -313,7 +382,7 @@ class ChannelDrive:
         g = self.gust_weight
         if g > 0.0:
             out *= 1.0 - g
-            out += g * self._eval(self.gust, t[None, :] - self.delay[:, None])
+            out += g * self.gust_values(t)
         return out
 
 

@@ -21,9 +21,17 @@ them:
   force 4-5 (8.2 m/s), an 18-cm trunk at force 7 (15.5 m/s); twigs up to 4 mm are
   unchanged at and above the gentle breeze. Measured per preset in docs/reproduction.md.
 
-Gusts are one shared, slow channel per axis that travels along the wind: a leaf at
-position p feels it with the delay ``(p · direction) / speed``. ``gustiness`` is its mixing
-weight; ``sync`` mixes in a common, undelayed channel (1: all leaves in phase).
+Gusts are a field over the ground carried along with the mean wind (Taylor's frozen
+turbulence): a slow 1/f^β channel per node of a lattice across the wind, nodes
+:attr:`Wind.gust_spacing` apart, each point reading the two nodes beside it blended
+linearly (:meth:`Wind.gust_lattice`), delayed by ``(p · direction) / speed``. Along the
+wind a point downstream sees the same gust later; across it the correlation falls over
+the integral length :attr:`Wind.correlation_length` (``gust_length``; by default
+``0.3 · speed · T_u``, the lateral/longitudinal scale ratio of ESDU 85020 times the
+gust's longitudinal length, see docs/method.md). ``gust_length = inf`` is one channel for
+the whole scene (every point in phase across the wind). ``gustiness`` is the gust's
+mixing weight; ``sync`` mixes in a common, undelayed channel (1: all leaves in phase).
+The field is sampled at each leaf's petiole base and each branch's base.
 
 Presets, a Beaufort-like ladder (speed at 10 m, m/s):
 
@@ -60,7 +68,8 @@ from leafwind.motion.layouts import Layout
 from leafwind.motion.leaf import AXES, ChannelDrive, ChannelSpec, LeafMotionParams, LeafSet
 from leafwind.motion.transforms import mat_from_axis_angle, mat_inverse_rigid
 
-__all__ = ["PRESETS", "REFERENCE_SPEED", "Wind", "bank_seed", "build_rig", "loop_period"]
+__all__ = ["PRESETS", "REFERENCE_SPEED", "Wind", "bank_seed", "build_rig",
+           "gust_correlation", "loop_period"]
 
 REFERENCE_SPEED = 4.5
 REFERENCE_TURBULENCE = 0.25
@@ -78,6 +87,59 @@ PRESETS: dict[str, tuple[int, float, float, float]] = {
     "gale": (8, 19.0, 0.45, 0.60),
 }
 ALIASES = {"breeze": "gentle-breeze"}
+
+#: Ratio of the lateral to the longitudinal integral scale of the along-wind gust: 0.3
+#: near the ground (ESDU 85020; von Kármán's isotropic turbulence gives 0.5).
+LATERAL_SCALE_RATIO = 0.3
+#: Integral time scale of the gust channel (β 2.6, looped) over its period: its
+#: autocorrelation integrated to the first zero, 3.6 s of 32 s (docs/method.md).
+GUST_TIME_FRACTION = 0.113
+#: Shortest default correlation length, metres (a calm still has gusts a leaf wide).
+MIN_GUST_LENGTH = 0.5
+#: Distinct lattice nodes across the wind: past them the lattice repeats (at the
+#: default spacing, a few hundred metres to kilometres).
+GUST_NODES = 256
+
+
+def _lattice_weights(frac: NDArray) -> tuple[NDArray, NDArray]:
+    return 1.0 - frac, frac
+
+
+def gust_correlation(distance: ArrayLike, length: float, *,
+                     samples: int = 2048) -> NDArray[np.float64]:
+    """Across-wind correlation of the gust field at ``distance`` (m) for correlation
+    length ``length`` (m): the exact correlation of two points' lattice blends,
+    averaged over where the pair sits between the nodes.
+
+    Two points at lattice coordinates ``u₁, u₂`` (across / spacing) read nodes with
+    weights ``w(u)`` (``1 − f`` on the node below, ``f`` above), so, the nodes being
+    independent with equal variance, their correlation is ``Σ_k w_k(u₁) w_k(u₂) /
+    (|w(u₁)| |w(u₂)|)``; averaged over the pair's phase ``f₁`` it is a function ``R(r)`` of
+    ``r = distance / spacing`` alone: 1 at 0, ``π/4 − 1/2`` at one spacing, 0 past two,
+    with integral ``∫R dr = GUST_INTEGRAL · spacing = length``.
+
+    Returns
+    -------
+    ndarray, the shape of ``distance``
+    """
+    r = np.abs(np.asarray(distance, dtype=np.float64))
+    if math.isinf(length):
+        return np.ones(r.shape)
+    u1 = (np.arange(samples) + 0.5) / samples
+    u2 = u1[None, :] + (r / (length / GUST_INTEGRAL)).reshape(-1, 1)
+    j2 = np.floor(u2)
+    f2 = u2 - j2
+    a0, a1 = _lattice_weights(u1)
+    b0, b1 = _lattice_weights(f2)
+    # Node 0 and 1 carry point 1; point 2 is on nodes j2 and j2 + 1.
+    dot = np.where(j2 == 0, a0 * b0 + a1 * b1, 0.0) + np.where(j2 == 1, a1 * b0, 0.0)
+    rho = dot / (np.hypot(a0, a1) * np.hypot(b0, b1))
+    return rho.mean(axis=1).reshape(r.shape)
+
+
+#: ``∫₀^∞ R(r) dr`` in lattice spacings (:func:`gust_correlation`), so that the spacing
+#: is ``correlation_length / GUST_INTEGRAL``.
+GUST_INTEGRAL = 0.7768
 
 
 @dataclass(frozen=True)
@@ -98,6 +160,10 @@ class Wind:
         0 (leaves independent) to 1 (in phase).
     seed : int
         Seed of the gust and common channels.
+    gust_length : float or None
+        Across-wind correlation length of the gust field (its integral scale), metres,
+        > 0; ``inf``: one gust channel for the whole scene. None (default): from the
+        speed, :attr:`correlation_length`.
     """
 
     direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
@@ -106,6 +172,7 @@ class Wind:
     turbulence: float = REFERENCE_TURBULENCE
     sync: float = 0.0
     seed: int = 0
+    gust_length: float | None = None
 
     def __post_init__(self) -> None:
         d = np.asarray(self.direction, dtype=np.float64)
@@ -119,6 +186,13 @@ class Wind:
         for name in ("gustiness", "turbulence", "sync"):
             check_real(name, getattr(self, name), lo=0.0, hi=1.0, error=MotionError)
         check_int("seed", self.seed, lo=0, error=MotionError)
+        if self.gust_length is not None:
+            ok = isinstance(self.gust_length, int | float | np.floating) and \
+                not isinstance(self.gust_length, bool) and self.gust_length > 0 and \
+                not math.isnan(self.gust_length)
+            if not ok or (not math.isinf(self.gust_length) and self.gust_length > 1e6):
+                raise MotionError(param="gust_length", value=self.gust_length,
+                                  allowed="a length in (0, 1e6] metres, inf, or unset")
 
     @classmethod
     def preset(cls, name: str, **changes: object) -> Wind:
@@ -170,10 +244,112 @@ class Wind:
             return np.zeros(along.shape)
         return along / self.speed
 
-    def gust_spec(self, axis: int) -> ChannelSpec:
-        """The slow gust channel of an axis (0, 1, 2 = X, Y, R)."""
+    def gust_spec(self, axis: int, node: int = 0) -> ChannelSpec:
+        """The slow gust channel of an axis (0, 1, 2 = X, Y, R; 10, 11 the branch sway)
+        at lattice node ``node`` (node 0, through the origin, is the single gust channel
+        of ``gust_length = inf``)."""
+        r = int(node) % GUST_NODES
+        seed = _seed_int(self.seed, 1, axis) if r == 0 else _seed_int(self.seed, 1, axis, 1, r)
         return ChannelSpec(beta=2.6, period=max(32.0, 4 * 8.0 * self.period_factor),
-                           seed=_seed_int(self.seed, 1, axis), rate=8.0)
+                           seed=seed, rate=8.0)
+
+    @property
+    def correlation_length(self) -> float:
+        """``L``, the across-wind integral scale of the gust, metres: ``gust_length``, or
+        ``max(0.5, 0.3 · speed · T_u)`` with ``T_u = 0.113 · gust period`` the gust's
+        integral time scale (3.6 s at and above the gentle breeze), so that its
+        longitudinal scale is ``speed · T_u`` (Taylor) and the lateral one 0.3 of it."""
+        if self.gust_length is not None:
+            return float(self.gust_length)
+        t_u = GUST_TIME_FRACTION * self.gust_spec(0).period
+        return max(MIN_GUST_LENGTH, LATERAL_SCALE_RATIO * self.speed * t_u)
+
+    @property
+    def gust_spacing(self) -> float:
+        """Spacing of the gust lattice across the wind, metres (inf: one channel)."""
+        return self.correlation_length / GUST_INTEGRAL
+
+    def across(self, positions: ArrayLike) -> NDArray[np.float64]:
+        """Coordinate of points ``(N, 3)`` across the wind (along ``up × direction``), m."""
+        p = np.asarray(positions, dtype=np.float64)
+        d = self.unit_direction
+        return p[..., 0] * d[2] - p[..., 2] * d[0]
+
+    def gust_lattice(self, axis: int, positions: ArrayLike, *, method: str = "mpd",
+                     loop: float | None = None) -> tuple[tuple, NDArray, NDArray]:
+        """The gust lattice that points ``(N, 3)`` read on ``axis``.
+
+        Returns ``(channels, node, frac)``: the ``K`` node channels spanning the points
+        (node ``k`` is lattice node ``j_min + k``), the node below each point ``(N,)``
+        and its fraction of the way to the next ``(N,)``, as
+        :class:`~leafwind.motion.ChannelDrive` takes them. A point reads
+        ``(1 − frac)·G_node + frac·G_(node+1)``.
+        """
+        spacing = self.gust_spacing
+        a = self.across(positions)
+        u = np.zeros(a.shape) if math.isinf(spacing) else a / spacing
+        j = np.floor(u)
+        frac = u - j
+        if a.size == 0:
+            j = frac = np.zeros(0)
+        j0 = int(j.min()) if j.size else 0
+        top = int((j + (frac > 0)).max()) if j.size else 0
+        k = min(top - j0 + 1, GUST_NODES)
+        node = np.mod(j.astype(np.int64) - j0, k).astype(np.intp)
+        base = replace(self.gust_spec(axis), method=method)
+        chans = tuple(_looped(replace(base, seed=self.gust_spec(axis, j0 + i).seed), loop)
+                      .channel() for i in range(k))
+        return chans, node, frac
+
+    def field(self, points: ArrayLike, times: ArrayLike, *, method: str | tuple = "mpd",
+              loop: float | None = None) -> NDArray[np.float64]:
+        """The gust field's input to the X, Y and R leaf drives at ground points.
+
+        Parameters
+        ----------
+        points : array_like of shape (P, 2)
+            (x, z) on the ground, metres.
+        times : array_like of shape (T,)
+            Seconds.
+        method : str or tuple of 3 str
+            Noise method of the gust channels (a scene's: its X, Y, R channels').
+        loop : float, optional
+            The loop duration a scene's channels are fitted to (``duration`` with
+            ``loop = true``).
+
+        Returns
+        -------
+        ndarray of shape (P, T, 3)
+            ``gustiness · gust(p, t)`` per axis: what the field adds to each leaf's N
+            there (``N = (1 − g)·[...] + this``); zeros without a gust.
+
+        See :meth:`leafwind.scene.Scene.wind_field` for a scene's own field.
+        """
+        from leafwind.motion.leaf import ChannelDrive
+
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+            raise MotionError(param="points", value=f"shape {pts.shape}",
+                              allowed="finite (P, 2) x, z")
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise MotionError(param="times", value=f"shape {t.shape}",
+                              allowed="a finite 1-D array")
+        methods = (method,) * 3 if isinstance(method, str) else tuple(method)
+        if len(methods) != 3:
+            raise MotionError(param="method", value=method, allowed="a method or 3 of them")
+        out = np.zeros((pts.shape[0], t.size, 3))
+        if self.gustiness <= 0 or self.speed <= 0 or pts.shape[0] == 0:
+            return out
+        p3 = np.stack([pts[:, 0], np.zeros(len(pts)), pts[:, 1]], -1)
+        delay = self.delays(p3)
+        for axis in range(3):
+            chans, node, frac = self.gust_lattice(axis, p3, method=methods[axis], loop=loop)
+            drive = ChannelDrive(chans[:1], np.zeros(len(pts), dtype=np.intp),
+                                 np.zeros(len(pts)), gust=chans, gust_weight=self.gustiness,
+                                 delay=delay, gust_node=node, gust_frac=frac)
+            out[:, :, axis] = self.gustiness * drive.gust_values(t)
+        return out
 
 
 #: (diameter m, speed m/s) at which a part's sway reaches its full amplitude: a twig at
@@ -228,7 +404,7 @@ def _looped(spec: ChannelSpec, loop: float | None) -> ChannelSpec:
 
 def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int],
            wind: Wind, axis: int, delays: NDArray, single: bool,
-           loop: float | None) -> ChannelDrive:
+           loop: float | None, positions: NDArray) -> ChannelDrive:
     spec = _looped(spec, loop)
     if single:
         bank = (spec.channel(),)
@@ -249,13 +425,14 @@ def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int
             # (spread over a period) make the leaves of one block independent-looking.
             index = (np.arange(n) * k // n).astype(np.intp)
             offset = spec.period * g.random(n)
-    gust = common = None
+    gust = common = node = frac = None
     if wind.gustiness > 0 and wind.speed > 0:
-        gust = _looped(replace(wind.gust_spec(axis), method=spec.method), loop).channel()
+        gust, node, frac = wind.gust_lattice(axis, positions, method=spec.method, loop=loop)
     if wind.sync > 0:
         common = bank[0]
     return ChannelDrive(bank, index, offset, gust=gust, gust_weight=wind.gustiness if gust else 0.0,
-                        delay=delays, common=common, common_weight=wind.sync)
+                        delay=delays, common=common, common_weight=wind.sync,
+                        gust_node=node, gust_frac=frac)
 
 
 #: Realisations per anchored axis in a multi-leaf rig: its leaves have no time offsets to
@@ -328,7 +505,7 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
         _drive(spec, n, seeds=[bank_seed(seed, spec.seed, i, j)
                                for j in range(_bank_count(spec, k, n))],
                offset_seed=[seed, 100 + i], wind=wind, axis=i, delays=delays, single=single,
-               loop=loop)
+               loop=loop, positions=base_pos)
         for i, spec in enumerate(getattr(p, ax) for ax in AXES)
     )
     leaves = LeafSet(
@@ -348,7 +525,7 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     bdrives = tuple(
         _drive(bspec, b, seeds=[_seed_int(seed + 1, 10 + i, j) for j in range(kb)],
                offset_seed=[seed + 1, 110 + i], wind=wind, axis=10 + i, delays=bdelay,
-               single=False, loop=loop)
+               single=False, loop=loop, positions=layout.branch_rest[:, :3, 3])
         for i in range(2)
     )
     branches = BranchSet(layout.parent, layout.branch_rest, layout.branch_length,

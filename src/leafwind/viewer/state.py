@@ -197,15 +197,12 @@ class Probe:
 
     def __init__(self, scene: Any, *, window: float = 5.0, samples: int = 200,
                  ahead: int = 96) -> None:
-        from leafwind.motion import ChannelDrive
         from leafwind.noise import psd
 
         self.drives = []
         self.spectra: list[tuple[NDArray, NDArray]] = []
         for d in scene.rig.leaves.drives:
-            self.drives.append(ChannelDrive(
-                d.bank, d.index[:1], d.offset[:1], gust=d.gust, gust_weight=d.gust_weight,
-                delay=d.delay[:1], common=d.common, common_weight=d.common_weight))
+            self.drives.append(d.take([0]))
             ch = d.bank[int(d.index[0])]
             tab = np.tile(ch.table, 4)  # the table loops: four periods for Welch's segments
             f, p = psd(tab, fs=ch.samples_per_second, nperseg=min(tab.size, 1024))
