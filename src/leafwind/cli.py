@@ -121,6 +121,8 @@ FLAGS: dict[str, dict[str, str]] = {
               "plot": "--plot"},
     "poses": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "output": "--output", "plot": "--plot",
               "dtype": "--dtype"},
+    "wind": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "at": "--at", "points": "--at",
+             "output": "--output", "plot": "--plot"},
     "export": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "texture_resolution": "--texture-size",
                "texture_size": "--texture-size", "tolerance": "--tolerance", "loop": "--loop",
                "output": "--output"},
@@ -407,6 +409,52 @@ def poses_cmd(
                if v is not None}
     run_poses(scene.with_(**changes) if changes else scene, output=output, plot=plot,
               compare_helix=compare_helix, max_memory=max_memory, dtype=dtype.value)
+
+
+@app.command("wind")
+def wind_cmd(
+    scene_file: Annotated[
+        Path | None, typer.Argument(metavar="SCENE", help="Scene file (default: embedded).")
+    ] = None,
+    at: Annotated[list[str] | None, typer.Option(
+        "--at", metavar="X,Z",
+        help="A ground point (metres) to sample, repeatable (default: the leaves' centre "
+             "and one gust length across the wind each side).")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Output .npz.")] = Path(
+        "wind.npz"),
+    duration: Annotated[float | None, typer.Option(help="Seconds (default: the scene's).")] = None,
+    fps: Annotated[float | None, typer.Option(help="Samples per second (default: the "
+                                                   "scene's frame rate).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (default: the scene's).")] = None,
+    plot: Annotated[Path | None, typer.Option(
+        help="Also write a map of the field at mid-clip and the traces at the points (PNG).")
+    ] = None,
+    max_memory: Annotated[str | None, typer.Option(help=MAX_MEMORY_HELP)] = None,
+) -> None:
+    """Sample the scene's gust field (the wind's input to every leaf's X, Y, R noise);
+    write an .npz.
+
+    The .npz holds, for P points and T times: times (T,) s; points (P, 2) x, z in metres;
+    gust (P, T, 3), what the field adds to the NX, NY, NR of a leaf at each point
+    (gustiness × the field, which is in [-1, 1]). The field is the one the scene's leaves
+    read (same seed, lattice and loop; docs/method.md, "The gust field").
+    """
+    from leafwind.scene import load_scene
+    from leafwind.scene.cli_support import (
+        check_time_options,
+        default_wind_points,
+        parse_points,
+        run_wind,
+    )
+
+    check_time_options(duration, fps)
+    points = parse_points(at) if at else None
+    scene = load_scene(scene_file)
+    changes = {k: v for k, v in (("duration", duration), ("fps", fps), ("seed", seed))
+               if v is not None}
+    scene = scene.with_(**changes) if changes else scene
+    run_wind(scene, points=default_wind_points(scene) if points is None else points,
+             output=output, plot=plot, max_memory=max_memory)
 
 
 # ------------------------------------------------------------------ export (glTF, USD)

@@ -11,7 +11,7 @@ import numpy as np
 from leafwind._io import write_bytes_atomic
 from leafwind.errors import ExportError
 
-__all__ = ["check_png_path", "figure_png", "noise_figure"]
+__all__ = ["check_png_path", "figure_png", "noise_figure", "wind_figure"]
 
 #: Points drawn per series line (every k-th sample beyond it).
 _MAX_LINE_POINTS = 8192
@@ -86,6 +86,74 @@ def noise_figure(
     ax2.set_ylabel("PSD")
     ax2.legend(loc="lower left")
     ax2.set_title("log–log power spectral density")
+    fig.tight_layout()
+    return figure_png(fig)
+
+
+#: Grid of the wind map, cells a side.
+_WIND_MAP_CELLS = 160
+
+
+def wind_figure(scene, arrays: dict, *, time: float | None = None) -> bytes:
+    """The gust field of ``scene`` (:meth:`Scene.wind_field`): a top view of its X input
+    over the ground at one ``time`` (default: mid-clip), with the leaves, the sample
+    points and the wind's direction (left), and the X, Y, R inputs at the points over
+    ``arrays["times"]`` (right; ``arrays`` as ``leafwind wind`` writes them)."""
+    plt = _pyplot()
+    times, pts, gust = arrays["times"], arrays["points"], arrays["gust"]
+    t0 = float(times[times.size // 2]) if time is None and times.size else float(time or 0.0)
+    wind = scene.wind
+    leaves = scene.layout.leaf_rest[:, :3, 3][:, [0, 2]]
+    both = np.concatenate([leaves, pts])
+    lo, hi = both.min(axis=0), both.max(axis=0)
+    length = wind.correlation_length
+    pad = max(0.25 * float(np.max(hi - lo)), 2.0 * length if np.isfinite(length) else 0.0, 2.0)
+    centre = (lo + hi) / 2
+    half = float(np.max(hi - lo)) / 2 + pad
+    xs = centre[0] + np.linspace(-half, half, _WIND_MAP_CELLS)
+    zs = centre[1] + np.linspace(-half, half, _WIND_MAP_CELLS)
+    gx, gz = np.meshgrid(xs, zs)
+    grid = np.stack([gx.ravel(), gz.ravel()], -1)
+    field = scene.wind_field(grid, np.array([t0]))[:, 0, 0].reshape(gx.shape)
+    g = max(wind.gustiness, 1e-12)
+    fig = plt.figure(figsize=(12, 5.2))
+    gs = fig.add_gridspec(3, 2, width_ratios=(1.0, 1.25))
+    ax = fig.add_subplot(gs[:, 0])
+    im = ax.imshow(field, origin="lower", extent=(xs[0], xs[-1], zs[0], zs[-1]),
+                   cmap="RdBu_r", vmin=-g, vmax=g, interpolation="bilinear")
+    ax.plot(leaves[:, 0], leaves[:, 1], ".", color="0.15", ms=1.5, alpha=0.5,
+            label="leaves")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (x, z) in enumerate(pts):
+        ax.plot(x, z, "o", mfc="none", mec=colours[i % len(colours)], mew=2, ms=9)
+        ax.annotate(str(i), (x, z), textcoords="offset points", xytext=(6, 6),
+                    color=colours[i % len(colours)], weight="bold")
+    d = wind.unit_direction
+    ax.annotate("", xy=(xs[0] + 0.1 * 2 * half + 0.12 * 2 * half * d[0],
+                        zs[-1] - 0.1 * 2 * half + 0.12 * 2 * half * d[2]),
+                xytext=(xs[0] + 0.1 * 2 * half, zs[-1] - 0.1 * 2 * half),
+                arrowprops={"arrowstyle": "->", "lw": 2.5, "color": "k"})
+    ax.text(xs[0] + 0.04 * 2 * half, zs[-1] - 0.2 * 2 * half,
+            f"wind {wind.speed:g} m/s", fontsize=9)
+    ax.invert_yaxis()  # seen from above: +x right, +z down (right-handed, +Y up)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"gust input to NX at t = {t0:.2f} s, top view "
+                 f"(L = {length:.3g} m)", fontsize=10)
+    fig.colorbar(im, ax=ax, shrink=0.8, label="gustiness × gust")
+    for k, name in enumerate(("NX", "NY", "NR")):
+        a = fig.add_subplot(gs[k, 1])
+        for i in range(len(pts)):
+            a.plot(times, gust[i, :, k], lw=0.9, color=colours[i % len(colours)],
+                   label=f"{i}: ({pts[i, 0]:g}, {pts[i, 1]:g})")
+        a.axvline(t0, color="0.6", lw=0.8, ls=":")
+        a.set_ylim(-1.05 * g, 1.05 * g)
+        a.set_ylabel(f"gust → {name}")
+        if k < 2:
+            a.tick_params(labelbottom=False)
+        if k == 0 and len(pts) <= 8:
+            a.legend(fontsize=7, loc="upper right", ncol=min(4, len(pts)))
+    a.set_xlabel("t (s)")
     fig.tight_layout()
     return figure_png(fig)
 

@@ -32,7 +32,8 @@ def test_cubic_coeffs_reproduce_loop_interp():
 
 
 @pytest.mark.parametrize("wind", [Wind.preset("breeze"), Wind.preset("gale", sync=0.4),
-                                  Wind.preset("calm", gustiness=0.0)])
+                                  Wind.preset("calm", gustiness=0.0),
+                                  Wind.preset("breeze", gust_length=0.4, gustiness=0.7)])
 def test_drive_reader_matches_channel_drive(wind):
     rig = build_rig(canopy(500, rng=3), wind=wind, rng=3)
     t = np.linspace(-3.0, 40.0, 17)
@@ -92,7 +93,8 @@ needs_jit = pytest.mark.skipif(get_kernels() is None, reason="numba unavailable 
 @needs_jit
 @pytest.mark.parametrize("wind", [Wind.preset("breeze"), Wind.preset("gale", sync=0.4),
                                   Wind.preset("calm", gustiness=0.0),
-                                  Wind.preset("breeze", sync=1.0, gustiness=0.0)])
+                                  Wind.preset("breeze", sync=1.0, gustiness=0.0),
+                                  Wind.preset("breeze", gust_length=0.4, gustiness=0.7)])
 @pytest.mark.parametrize("layout", [canopy(300, rng=5), twig(rng=1), single_leaf()])
 def test_jit_and_numpy_paths_match_poses(layout, wind):
     rig = build_rig(layout, wind=wind, rng=2)

@@ -26,11 +26,14 @@ def _scenes():
                            wind={"sync": 0.3}),
         "anchored": sc.with_(layout={"kind": "canopy", "count": 200},
                              motion={"x": {"anchored": True, "period": 12.0}}),
+        # A fine gust field: many lattice nodes over the canopy, blended at every leaf.
+        "field": sc.with_(layout={"kind": "canopy", "count": 200},
+                          wind={"gust_length": 0.4, "gustiness": 0.7}),
     }
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["default", "twig", "canopy", "anchored"])
+@pytest.mark.parametrize("name", ["default", "twig", "canopy", "anchored", "field"])
 def test_compiled_poses_equal_the_numpy_reference(name):
     sc = _scenes()[name]
     with warnings.catch_warnings():

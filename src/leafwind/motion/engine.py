@@ -298,6 +298,16 @@ class _PackedDrives:
                 self.grate, self.goff, self.gmix, self.has_gust, self.common(t), self.pow2)
 
 
+def still_branch_args(nb: int) -> tuple:
+    """The branch kernel's drive arguments (before ``common`` and ``pow2``) for ``nb``
+    branches without sway: every read is zero."""
+    z = np.zeros((2, nb))
+    zi = np.zeros((2, nb), dtype=np.int64)
+    return (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros((2, 2, nb), dtype=np.int64),
+            np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros((2, 2, nb)),
+            np.zeros(2, dtype=np.bool_))
+
+
 class WorldPoseEngine:
     """World poses of a rig's leaves, ``world(t) = branch(t) · attachment · local(t)``.
 
@@ -372,10 +382,7 @@ class WorldPoseEngine:
         out = np.empty((nb, t.size, 12))
         if self._branch_pack is None:  # no sway: rest frames composed down the tree
             z = np.zeros((2, nb))
-            zi = np.zeros((2, nb), dtype=np.int64)
-            args = (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros((2, 2, nb), dtype=np.int64),
-                    np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros((2, 2, nb)),
-                    np.zeros(2, dtype=np.bool_), np.zeros((2, t.size)), True)
+            args = (*still_branch_args(nb), np.zeros((2, t.size)), True)
             amp = z
         else:
             amp = self._bamp

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from leafwind.motion.engine import _PackedDrives
+from leafwind.motion.engine import _PackedDrives, still_branch_args
 
 __all__ = ["BranchPoser"]
 
@@ -38,12 +38,8 @@ class BranchPoser:
         self._parent = np.ascontiguousarray(branches.parent, dtype=np.int64)
         self._pack = None if branches.drives is None else _PackedDrives(branches.drives)
         if self._pack is None:  # no sway: the kernel composes the rest frames
-            z = np.zeros((2, nb))
-            zi = np.zeros((2, nb), dtype=np.int64)
-            self._amp = z
-            self._still = (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros(2, dtype=np.int64),
-                           np.ones(2, dtype=np.int64), np.zeros(2), z,
-                           np.zeros(2, dtype=np.bool_))
+            self._amp = np.zeros((2, nb))
+            self._still = still_branch_args(nb)
         else:
             self._amp = np.ascontiguousarray(np.asarray(branches.amplitude, np.float64).T)
 

@@ -35,19 +35,21 @@ The field is sampled at each leaf's petiole base and each branch's base.
 
 Presets, a Beaufort-like ladder (speed at 10 m, m/s):
 
-==================  ========  =====  =========  ==========
-preset              Beaufort  speed  gustiness  turbulence
-==================  ========  =====  =========  ==========
-calm                0         0.2    0.05       0.10
-light-air           1         1.0    0.10       0.15
-light-breeze        2         2.5    0.15       0.20
-gentle-breeze       3         4.5    0.20       0.25
-moderate-breeze     4         7.0    0.25       0.30
-fresh-breeze        5         9.5    0.30       0.35
-strong-breeze       6         12.5   0.35       0.45
-near-gale           7         15.5   0.40       0.50
-gale                8         19.0   0.45       0.60
-==================  ========  =====  =========  ==========
+==================  ========  =====  =========  ==========  ============
+preset              Beaufort  speed  gustiness  turbulence  gust length
+==================  ========  =====  =========  ==========  ============
+calm                0         0.2    0.05       0.10        0.65 m
+light-air           1         1.0    0.10       0.15        2.3 m
+light-breeze        2         2.5    0.15       0.20        3.6 m
+gentle-breeze       3         4.5    0.20       0.25        4.9 m
+moderate-breeze     4         7.0    0.25       0.30        7.6 m
+fresh-breeze        5         9.5    0.30       0.35        10.3 m
+strong-breeze       6         12.5   0.35       0.45        13.6 m
+near-gale           7         15.5   0.40       0.50        16.8 m
+gale                8         19.0   0.45       0.60        20.6 m
+==================  ========  =====  =========  ==========  ============
+
+(the gust length follows from the speed, :attr:`Wind.correlation_length`).
 
 ``breeze`` is an alias of ``gentle-breeze``.
 """

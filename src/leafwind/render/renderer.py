@@ -120,11 +120,22 @@ def _noise_channels(rig: Any) -> list[Any]:
     seen: set[int] = set()
     chans: list[Any] = []
     for d in list(rig.leaves.drives) + list(rig.branches.drives or ()):
-        for ch in (*d.bank, d.common, d.gust):
+        for ch in (*d.bank, d.common, *d.gust_lattice):
             if ch is not None and id(ch) not in seen:
                 seen.add(id(ch))
                 chans.append(ch)
     return chans
+
+
+def _lattice_rows(drive: Any, chans: list[Any]) -> int | None:
+    """The first noise-texture row of ``drive``'s gust lattice when its channels are
+    consecutive rows (the pose pass reads node k at that row + k), else None."""
+    rows = {id(ch): i for i, ch in enumerate(chans)}
+    lat = drive.gust_lattice
+    first = rows.get(id(lat[0])) if lat else None
+    if first is None or any(rows.get(id(ch)) != first + k for k, ch in enumerate(lat)):
+        return None
+    return first
 
 
 class Renderer:
@@ -263,6 +274,13 @@ class Renderer:
         if not all(np.array_equal(d.delay, drives[0].delay) for d in drives):
             return "the leaves' X, Y and R drives have different gust delays"
         chans = _noise_channels(self.rig)
+        for who, group in (("leaves'", drives), ("branches'", br.drives or ())):
+            gusty = [d for d in group if d.gust_weight > 0]
+            if not all(np.array_equal(d.gust_node, gusty[0].gust_node)
+                       and np.array_equal(d.gust_frac, gusty[0].gust_frac) for d in gusty):
+                return f"the {who} drives read the gust field at different places"
+            if not all(_lattice_rows(d, chans) is not None for d in gusty):
+                return f"the {who} gust lattice is not a run of distinct channels"
         width = max(c.table.size for c in chans)
         if width > _NOISE_TEXELS or len(chans) > _NOISE_TEXELS:
             # A channel of period P holds about 8·P samples: P > 2048 s is past a row.
@@ -430,7 +448,7 @@ class Renderer:
         return rows
 
     def _setup_gpu(self, size: NDArray) -> None:
-        from leafwind.motion import BranchPoser, BranchSet, ChannelDrive
+        from leafwind.motion import BranchPoser, BranchSet
 
         ctx = self.ctx
         rig = self.rig
@@ -439,18 +457,22 @@ class Renderer:
         rows = self._channel_rows()
         lv = rig.leaves
         # Drives' shared channels as uniforms.
-        def mix_uniforms(drives: tuple) -> tuple[list, list, list, list]:
-            com, cw, gust, gw = [], [], [], []
+        chans = _noise_channels(rig)
+
+        def mix_uniforms(drives: tuple) -> tuple[list, ...]:
+            com, cw, gust, gw, gk = [], [], [], [], []
             for d in drives:
                 com.append(float(rows.get(id(d.common), -1)))
                 cw.append(float(d.common_weight))
-                gust.append(float(rows.get(id(d.gust), -1)))
+                first = _lattice_rows(d, chans) if d.gust_weight > 0 else None
+                gust.append(-1.0 if first is None else float(first))
                 gw.append(float(d.gust_weight))
-            return com, cw, gust, gw
+                gk.append(float(max(1, len(d.gust_lattice))))
+            return com, cw, gust, gw, gk
         self._leaf_mix = mix_uniforms(lv.drives)
         bdr = br.drives
         self._twig_mix = mix_uniforms(bdr) if bdr else ([-1.0] * 2, [0.0] * 2, [-1.0] * 2,
-                                                         [0.0] * 2)
+                                                         [0.0] * 2, [1.0] * 2)
         # Structural branches (not leaf-bearing): posed on the CPU, a bounded set.
         bearing = np.zeros(nb, dtype=bool)
         bearing[np.unique(rig.branch_index)] = True
@@ -465,10 +487,7 @@ class Renderer:
             par = np.where(br.parent[struct] >= 0, remap[np.maximum(br.parent[struct], 0)], -1)
             sub_drives = None
             if bdr is not None:
-                sub_drives = tuple(
-                    ChannelDrive(d.bank, d.index[struct], d.offset[struct], gust=d.gust,
-                                 gust_weight=d.gust_weight, delay=d.delay[struct],
-                                 common=d.common, common_weight=d.common_weight) for d in bdr)
+                sub_drives = tuple(d.take(struct) for d in bdr)
             self._struct_set = BranchSet(par, br.rest_world[struct], br.length[struct],
                                          br.thickness[struct], br.amplitude[struct], sub_drives)
             self._struct_poses = BranchPoser(self._struct_set)
@@ -479,8 +498,10 @@ class Renderer:
         # Per-branch sway parameters (twig level).
         tw = np.zeros((nb, 4), np.float32)
         toff = np.zeros((nb, 4), np.float32)
+        tgust = np.zeros((nb, 2), np.float32)
         tw[:, 0:2] = br.amplitude
         if bdr is not None:
+            tgust[:] = np.stack([bdr[0].gust_node, bdr[0].gust_frac], -1)
             for k in range(2):
                 bank_rows = np.array([rows[id(c)] for c in bdr[k].bank], dtype=np.float32)
                 tw[:, 2 + k] = bank_rows[bdr[k].index]
@@ -511,10 +532,12 @@ class Renderer:
             off[:, k] = d.offset
         chan[:, 3] = self.spec.petiole_length
         off[:, 3] = lv.drives[0].delay
-        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off], axis=1)
-        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 28)
-        leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off"]
-        fmt = " ".join(["4f"] * 7)
+        gpos = np.stack([lv.drives[0].gust_node, lv.drives[0].gust_frac], -1)
+        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off, gpos], axis=1)
+        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 30)
+        leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
+                      "i_gust"]
+        fmt = " ".join(["4f"] * 7) + " 2f"
         bufs = {
             "full": ctx.buffer(leaf[self._full_idx].tobytes()) if self._full_idx.size else None,
             "lod": ctx.buffer(leaf[self._lod_idx].tobytes()) if self._lod_idx.size else None,
@@ -523,7 +546,7 @@ class Renderer:
         tsize = size[tw_idx].copy()
         tsize[:, 3] = bparent[tw_idx]
         twig_data = np.concatenate([trest[tw_idx].reshape(-1, 12), tw[tw_idx], toff[tw_idx],
-                                    tsize], axis=1).astype(np.float32)
+                                    tsize, tgust[tw_idx]], axis=1).astype(np.float32)
         twig_buf = ctx.buffer(np.ascontiguousarray(twig_data).tobytes())
         ssize = ctx.buffer(np.ascontiguousarray(size[struct] if struct.size else size[:1])
                            .tobytes())
@@ -542,8 +565,9 @@ class Renderer:
         rows_tw = max(1, -(-nt // per_row))
         if nt:  # first: the leaves read their twig's matrix from it (_pose_pass)
             out = self._pose_out["twig"] = ctx.buffer(reserve=rows_tw * per_row * 64)
-            vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6), "i_tr0",
-                                             "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size")],
+            vao = ctx.vertex_array(p_twig, [(twig_buf, " ".join(["4f"] * 6) + " 2f", "i_tr0",
+                                             "i_tr1", "i_tr2", "i_tw", "i_toff", "i_size",
+                                             "i_gust")],
                                    skip_errors=True)
             self._pose_passes.append((p_twig, vao, out, nt))
             self._inst_bufs.append(out)
@@ -666,7 +690,7 @@ class Renderer:
         texture units and the cross-fade."""
         _u(prog, "u_time", float(t))
         for pre, mix in (("u_leaf_", self._leaf_mix), ("u_twig_", self._twig_mix)):
-            for name, val in zip(("common", "cw", "gust", "gw"), mix, strict=True):
+            for name, val in zip(("common", "cw", "gust", "gw", "gk"), mix, strict=True):
                 _u(prog, pre + name, tuple(val))
         _u(prog, "u_noise", 2)
         _u(prog, "u_chan", 3)

@@ -25,12 +25,14 @@ uniform sampler2D u_struct;  // RGBA32F, 4 x B: world poses of non-leaf-bearing 
 uniform float u_time;
 uniform vec3 u_leaf_common;  // channel row per axis (-1: none)
 uniform vec3 u_leaf_cw;      // common weight per axis
-uniform vec3 u_leaf_gust;
+uniform vec3 u_leaf_gust;     // first row of the gust lattice per axis (-1: none)
 uniform vec3 u_leaf_gw;
+uniform vec3 u_leaf_gk;       // nodes in the gust lattice per axis
 uniform vec2 u_twig_common;
 uniform vec2 u_twig_cw;
 uniform vec2 u_twig_gust;
 uniform vec2 u_twig_gw;
+uniform vec2 u_twig_gk;
 
 // The viewer's cross-fade after a parameter change: the previous tables, weighted by
 // u_prev_weight (0, the default, leaves the motion exactly as it was).
@@ -66,12 +68,20 @@ float chan_eval(float row, float t) {
     return r;
 }
 
+// ChannelDrive.gust_values: the gust field between lattice nodes g.x and g.x + 1 (of k,
+// rows from `row`), at fraction g.y.
+float gust_field(float row, float k, vec2 g, float t) {
+    float v = (1.0 - g.y) * chan_eval(row + g.x, t);
+    if (g.y > 0.0) v += g.y * chan_eval(row + mod(g.x + 1.0, k), t);
+    return v;
+}
+
 // ChannelDrive.__call__: own, then the common mix, then the gust mix.
 float drive(float row, float offset, float delay, float com, float cw, float gust,
-            float gw) {
+            float gw, float gk, vec2 gpos) {
     float n = chan_eval(row, u_time + offset);
     if (cw > 0.0) n = n * (1.0 - cw) + cw * chan_eval(com, u_time);
-    if (gw > 0.0) n = n * (1.0 - gw) + gw * chan_eval(gust, u_time - delay);
+    if (gw > 0.0) n = n * (1.0 - gw) + gw * gust_field(gust, gk, gpos, u_time - delay);
     return n;
 }
 
@@ -91,11 +101,11 @@ mat4 struct_pose(float index) {
 }
 
 // branch_b(t) = parent(t) . rest_b . R_Y(phiY) . R_X(phiX)
-mat4 twig_pose(float parent, vec4 r0, vec4 r1, vec4 r2, vec4 tw, vec4 toff) {
+mat4 twig_pose(float parent, vec4 r0, vec4 r1, vec4 r2, vec4 tw, vec4 toff, vec2 gpos) {
     float nx = drive(tw.z, toff.x, toff.z, u_twig_common.x, u_twig_cw.x, u_twig_gust.x,
-                     u_twig_gw.x);
+                     u_twig_gw.x, u_twig_gk.x, gpos);
     float ny = drive(tw.w, toff.y, toff.w, u_twig_common.y, u_twig_cw.y, u_twig_gust.y,
-                     u_twig_gw.y);
+                     u_twig_gw.y, u_twig_gk.y, gpos);
     mat4 sway = mat4(rot_y(tw.y * ny) * rot_x(tw.x * nx));
     return struct_pose(parent) * rows_to_mat(r0, r1, r2) * sway;
 }
@@ -112,6 +122,7 @@ in vec4 i_amp;     // wx, wy, wr, a
 in vec4 i_disp;    // dx, dy, scale, row of the twig in u_twig_tex
 in vec4 i_chan;    // channel rows x, y, r; petiole length
 in vec4 i_off;     // time offsets x, y, r; gust delay
+in vec2 i_gust;    // place in the gust field: lattice node, fraction to the next
 out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // lamina
 out vec4 tf_p0; out vec4 tf_p1; out vec4 tf_p2; out vec4 tf_p3;   // petiole
 #else
@@ -119,6 +130,7 @@ in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;
 in vec4 i_tw;
 in vec4 i_toff;
 in vec4 i_size;    // base radius, length, top/base ratio, parent
+in vec2 i_gust;    // place in the gust field: lattice node, fraction to the next
 out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // twig (unscaled)
 #endif
 
@@ -131,11 +143,11 @@ void main() {
                      texelFetch(u_twig_tex, at + ivec2(3, 0), 0));
     mat4 base = twig * rows_to_mat(i_att0, i_att1, i_att2);
     float nx = drive(i_chan.x, i_off.x, i_off.w, u_leaf_common.x, u_leaf_cw.x,
-                     u_leaf_gust.x, u_leaf_gw.x);
+                     u_leaf_gust.x, u_leaf_gw.x, u_leaf_gk.x, i_gust);
     float ny = drive(i_chan.y, i_off.y, i_off.w, u_leaf_common.y, u_leaf_cw.y,
-                     u_leaf_gust.y, u_leaf_gw.y);
+                     u_leaf_gust.y, u_leaf_gw.y, u_leaf_gk.y, i_gust);
     float nr = drive(i_chan.z, i_off.z, i_off.w, u_leaf_common.z, u_leaf_cw.z,
-                     u_leaf_gust.z, u_leaf_gw.z);
+                     u_leaf_gust.z, u_leaf_gw.z, u_leaf_gk.z, i_gust);
     float tx = i_amp.x * nx;
     float ty = i_amp.y * ny;
     float tr = i_amp.z * nr + i_amp.w * tx;                       // (13)
@@ -155,7 +167,7 @@ void main() {
         * scale;
     tf_p0 = P[0]; tf_p1 = P[1]; tf_p2 = P[2]; tf_p3 = P[3];
 #else
-    mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff);
+    mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff, i_gust);
 #endif
     tf_c0 = M[0]; tf_c1 = M[1]; tf_c2 = M[2]; tf_c3 = M[3];
     gl_Position = vec4(0.0, 0.0, 0.0, 1.0);

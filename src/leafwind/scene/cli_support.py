@@ -21,7 +21,7 @@ from leafwind.scene.budget import poses_estimate
 from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays
 
 __all__ = ["COMMAND_CHECKS", "check_scene", "check_scene_budgets", "check_time_options",
-           "poses_budget_estimate", "run_poses"]
+           "parse_points", "poses_budget_estimate", "run_poses", "run_wind"]
 
 
 def _render_settings(scene: Any, scene_file: Path | None, *,
@@ -191,3 +191,82 @@ def _write_outputs(output: Path, arrays: dict[str, np.ndarray], plot: Path | Non
     if plot is not None and png is not None:
         files[Path(plot)] = png
     write_files_atomic(files)
+
+
+#: Most ``--at`` points ``leafwind wind`` samples at once.
+MAX_WIND_POINTS = 1000
+
+
+def parse_points(texts: list[str]) -> np.ndarray:
+    """``["X,Z", ...]`` (metres on the ground) as ``(P, 2)``; a bad one raises a
+    :class:`~leafwind.errors.ConfigError` about ``at``."""
+    from leafwind.errors import ConfigError
+
+    if len(texts) > MAX_WIND_POINTS:
+        raise ConfigError(param="at", value=f"{len(texts)} points",
+                          allowed=f"at most {MAX_WIND_POINTS}")
+    pts = []
+    for text in texts:
+        parts = str(text).split(",")
+        try:
+            xz = [float(v) for v in parts]
+        except ValueError:
+            xz = []
+        if len(xz) != 2 or not all(np.isfinite(xz)) or max(abs(v) for v in xz) > 1e6:
+            raise ConfigError(param="at", value=text,
+                              allowed="X,Z: two finite numbers (metres), e.g. 1.5,-2")
+        pts.append(xz)
+    return np.array(pts, dtype=np.float64).reshape(-1, 2)
+
+
+def default_wind_points(scene: Any) -> np.ndarray:
+    """Where ``leafwind wind`` samples without ``--at``: the leaves' centre on the ground,
+    and one gust length across the wind from it, each side."""
+    lay = scene.layout
+    c = lay.leaf_rest[:, :3, 3].mean(axis=0)
+    w = scene.wind
+    d = w.unit_direction
+    across = np.array([d[2], -d[0]])
+    length = w.correlation_length if np.isfinite(w.correlation_length) else 5.0
+    centre = np.array([c[0], c[2]])
+    return np.stack([centre - length * across, centre, centre + length * across])
+
+
+def run_wind(scene: Any, *, points: np.ndarray, output: Path,
+             plot: Path | None = None,
+             max_memory: int | str | None = None) -> dict[str, np.ndarray]:
+    """Sample the scene's gust field (:meth:`Scene.wind_field`) at ``points`` (P, 2) over
+    its frames; write ``output`` (.npz: ``times`` (T,), ``points`` (P, 2), ``gust``
+    (P, T, 3)) and ``plot`` (a map at one time and the traces), both or neither."""
+    from rich.console import Console
+
+    from leafwind._io import check_outputs
+    from leafwind.errors import ConfigError
+
+    if Path(output).suffix.lower() != ".npz":
+        raise ConfigError(param="output", value=str(output), allowed="a .npz file")
+    if plot is not None:
+        from leafwind.plot import check_png_path
+
+        check_png_path(plot, "plot")
+    check_outputs(output, plot)
+    times = scene.times()
+    est = Estimate("wind", (Part("gust samples", 2 * 24 * len(points) * times.size,
+                                 ("duration", "fps", "at")),
+                            *((Part("plot", PLOT_BYTES),) if plot is not None else ())),
+                   leaves=len(points), frames=times.size)
+    check_estimate(est, memory_budget(max_memory, name="--max-memory"))
+    arrays = {"times": times, "points": np.asarray(points, dtype=np.float64),
+              "gust": scene.wind_field(points, times)}
+    png = None
+    if plot is not None:
+        from leafwind.plot import wind_figure
+
+        png = wind_figure(scene, arrays)
+    _write_outputs(output, arrays, plot, png)
+    out = Console(highlight=False)
+    out.print(f"wrote {output}: gust {arrays['gust'].shape} at {len(points)} points "
+              f"(correlation length {scene.wind.correlation_length:.3g} m)", soft_wrap=True)
+    if png is not None:
+        out.print(f"wrote {plot}", soft_wrap=True)
+    return arrays

@@ -139,12 +139,17 @@ class WindConfig(_Model):
     gustiness: Float | None = Field(default=None, ge=0, le=1)
     turbulence: Float | None = Field(default=None, ge=0, le=1)
     sync: Float = Field(default=0.0, ge=0, le=1)
+    #: Across-wind correlation length of the gusts, m; ``inf``: one gust for the scene.
+    gust_length: Annotated[float, Field(strict=True, gt=0, allow_inf_nan=True)] | None = None
 
     @model_validator(mode="after")
     def _horizontal(self) -> WindConfig:
         if math.hypot(self.direction[0], self.direction[2]) < 1e-9:
             raise _KeyError("direction", "a vector with a horizontal part (x or z)",
                             list(self.direction))
+        g = self.gust_length
+        if g is not None and (math.isnan(g) or (math.isfinite(g) and g > 1e6)):
+            raise _KeyError("gust_length", "a length in (0, 1e6] metres or inf", g)
         return self
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pydantic import ValidationError
 
 from leafwind.errors import ConfigError, LeafwindError
@@ -170,7 +170,7 @@ class Scene:
     @cached_property
     def wind(self) -> Wind:
         w = self.config.wind
-        over = {k: getattr(w, k) for k in ("speed", "gustiness", "turbulence")
+        over = {k: getattr(w, k) for k in ("speed", "gustiness", "turbulence", "gust_length")
                 if getattr(w, k) is not None}
         with self.keys("wind", {"seed": "seed"}):
             return Wind.preset(w.preset, direction=tuple(w.direction), sync=w.sync,
@@ -365,6 +365,18 @@ class Scene:
         reference)."""
         return self.rig.poses(self.times() if times is None else times, jit=jit)
 
+    def wind_field(self, points: ArrayLike, times: ArrayLike) -> NDArray[np.float64]:
+        """The scene's gust field at ground points ``(P, 2)`` (x, z) and ``times`` (T,):
+        ``(P, T, 3)``, what it adds to the X, Y and R noise of a leaf there
+        (:meth:`leafwind.motion.Wind.field` with the scene's loop and noise methods, so
+        at a leaf's petiole base it is that leaf's gust term)."""
+        c = self.config
+        p = self.motion_params
+        with self.keys("wind"):
+            return self.wind.field(points, times, method=tuple(getattr(p, ax).method
+                                                                for ax in AXES),
+                                   loop=c.duration if c.loop else None)
+
     def parameters(self) -> dict[str, NDArray]:
         """The parameters used, as arrays (for the poses file)."""
         lv = self.rig.leaves
@@ -401,7 +413,31 @@ class Scene:
         out["bank_size"] = np.array([len(d.bank) for d in drives], dtype=np.int64)
         out["bank_index"] = np.stack([d.index for d in drives], -1).astype(np.int64)
         out["bank_offset"] = np.stack([d.offset for d in drives], -1)
+        out.update(self._gust_parameters())
         return out
+
+    def _gust_parameters(self) -> dict[str, NDArray]:
+        # The gust field as the leaves read it (docs/poses.md): enough to rebuild it.
+        drives = self.rig.leaves.drives
+        w = self.wind
+        kmax = max(1, *(len(d.gust_lattice) for d in drives))
+        seeds = np.full((len(AXES), kmax), -1, dtype=np.int64)
+        for k, d in enumerate(drives):
+            for j, ch in enumerate(d.gust_lattice):
+                seeds[k, j] = ch.seed
+        first = next((d for d in drives if d.gust_lattice), None)
+        return {
+            "gust_length": np.array(w.correlation_length),
+            "gust_spacing": np.array(w.gust_spacing),
+            "gust_weight": np.array([d.gust_weight for d in drives]),
+            "gust_seed": seeds,
+            "gust_period": np.array([d.gust_lattice[0].period if d.gust_lattice else np.nan
+                                     for d in drives]),
+            "gust_node": (drives[0].gust_node if first is None else first.gust_node)
+            .astype(np.int64),
+            "gust_frac": drives[0].gust_frac if first is None else first.gust_frac,
+            "gust_delay": drives[0].delay,
+        }
 
 
 def load_scene(path: str | Path | None = None) -> Scene:
