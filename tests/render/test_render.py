@@ -119,13 +119,19 @@ def test_shadow_falls_on_the_ground(gl, scene):
 _ANCHORED = {ax: {"anchored": True, "period": 6.0} for ax in "xyr"}
 
 
-@pytest.mark.parametrize("layout,motion", [
-    (None, None), ({"kind": "canopy", "count": 200}, None),
-    (None, _ANCHORED),  # the mirrored path's table read past its first period (t = 9.97 s)
+@pytest.mark.parametrize("layout,motion,wind", [
+    (None, None, None), ({"kind": "canopy", "count": 200}, None, None),
+    (None, _ANCHORED, None),  # the mirrored path's table read past its first period
+    # A fine gust field: leaves and twigs between many lattice nodes.
+    ({"kind": "canopy", "count": 200}, None, {"gust_length": 0.3, "gustiness": 0.8}),
 ])
-def test_gpu_poses_match_cpu(gl, scene, layout, motion):
+def test_gpu_poses_match_cpu(gl, scene, layout, motion, wind):
     sc = scene if layout is None else scene.with_(layout=layout)
     sc = sc if motion is None else sc.with_(motion=motion)
+    sc = sc if wind is None else sc.with_(wind=wind)
+    if wind is not None:
+        lattice = sc.rig.leaves.drives[0].gust_lattice
+        assert len(lattice) > 3 and len(sc.rig.branches.drives[0].gust_lattice) > 3
     if motion is not None:
         with pytest.warns(MotionWarning, match="plays the path backwards"):
             sc.rig  # noqa: B018 - built once here, where its warning is expected
