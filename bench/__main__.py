@@ -16,8 +16,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-SUITES = ["bench_noise", "bench_poses", "bench_render", "bench_export", "bench_usd",
-          "bench_viewer"]
+SUITES = ["bench_noise", "bench_poses", "bench_render", "bench_field", "bench_export",
+          "bench_usd", "bench_viewer"]
 
 
 def main() -> None:

@@ -40,18 +40,21 @@ uniform sampler2D u_noise_prev;
 uniform sampler2D u_chan_prev;
 uniform float u_prev_weight;
 
-float chan_eval_in(sampler2D u_noise, sampler2D u_chan, float row, float t) {
-    int c = int(row + 0.5);
+// Channel row c's segment at t: its two samples i0, i1 and the fraction f between them.
+void chan_segment(sampler2D u_chan, int c, float t, out int i0, out int i1, out float f) {
     vec4 info = texelFetch(u_chan, ivec2(c, 0), 0);
     float S = info.x;
     float pos = mod((t + info.z) * (S / info.y), S);
     float i0f = floor(pos);
-    float f = pos - i0f;
+    f = pos - i0f;
     int n = int(S + 0.5);
-    int i0 = int(i0f);
+    i0 = int(i0f);
     if (i0 >= n) i0 = 0;
-    int i1 = i0 + 1;
+    i1 = i0 + 1;
     if (i1 == n) i1 = 0;
+}
+
+float chan_cubic(sampler2D u_noise, int c, int i0, int i1, float f) {
     vec2 a = texelFetch(u_noise, ivec2(i0, c), 0).rg;
     vec2 b = texelFetch(u_noise, ivec2(i1, c), 0).rg;
     float f2 = f * f;
@@ -61,6 +64,14 @@ float chan_eval_in(sampler2D u_noise, sampler2D u_chan, float row, float t) {
     return clamp(r, min(a.x, b.x), max(a.x, b.x));
 }
 
+float chan_eval_in(sampler2D u_noise, sampler2D u_chan, float row, float t) {
+    int c = int(row + 0.5);
+    int i0, i1;
+    float f;
+    chan_segment(u_chan, c, t, i0, i1, f);
+    return chan_cubic(u_noise, c, i0, i1, f);
+}
+
 float chan_eval(float row, float t) {
     float r = chan_eval_in(u_noise, u_chan, row, t);
     if (u_prev_weight > 0.0)
@@ -68,12 +79,25 @@ float chan_eval(float row, float t) {
     return r;
 }
 
+// Two lattice nodes (rows alike in size, rate and phase) read at one segment.
+float gust_pair_in(sampler2D u_noise, sampler2D u_chan, int c0, int c1, float w, float t) {
+    int i0, i1;
+    float f;
+    chan_segment(u_chan, c0, t, i0, i1, f);
+    return (1.0 - w) * chan_cubic(u_noise, c0, i0, i1, f)
+         + w * chan_cubic(u_noise, c1, i0, i1, f);
+}
+
 // ChannelDrive.gust_values: the gust field between lattice nodes g.x and g.x + 1 (of k,
 // rows from `row`), at fraction g.y.
 float gust_field(float row, float k, vec2 g, float t) {
-    float v = (1.0 - g.y) * chan_eval(row + g.x, t);
-    if (g.y > 0.0) v += g.y * chan_eval(row + mod(g.x + 1.0, k), t);
-    return v;
+    if (g.y <= 0.0) return chan_eval(row + g.x, t);
+    int c0 = int(row + g.x + 0.5);
+    int c1 = int(row + mod(g.x + 1.0, k) + 0.5);
+    float r = gust_pair_in(u_noise, u_chan, c0, c1, g.y, t);
+    if (u_prev_weight > 0.0)
+        r = mix(r, gust_pair_in(u_noise_prev, u_chan_prev, c0, c1, g.y, t), u_prev_weight);
+    return r;
 }
 
 // ChannelDrive.__call__: own, then the common mix, then the gust mix.
