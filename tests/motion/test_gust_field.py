@@ -150,3 +150,17 @@ def test_field_checks_its_input():
         w.field([[0.0, 0.0]], [[0.0]])
     assert exc.value.param == "times"
     assert not Wind(gustiness=0.0).field([[1.0, 2.0]], [0.0, 1.0]).any()
+
+
+def test_scene_key_sets_the_length():
+    from leafwind.errors import ConfigError
+    from leafwind.scene import Scene
+
+    sc = Scene.default().with_(layout={"kind": "canopy", "count": 40})
+    assert sc.wind.correlation_length == Wind.preset("gentle-breeze").correlation_length
+    one = sc.with_(wind={"gust_length": math.inf})
+    assert all(len(d.gust_lattice) == 1 for d in one.rig.leaves.drives)
+    assert sc.with_(wind={"gust_length": 2.5}).wind.correlation_length == 2.5
+    for bad in (-1.0, 0.0, math.nan, 2e6):
+        with pytest.raises(ConfigError, match=r"wind\.gust_length"):
+            sc.with_(wind={"gust_length": bad}).wind  # noqa: B018

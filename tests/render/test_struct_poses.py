@@ -81,3 +81,37 @@ def test_still_branches_compose_their_rest_frames(renderer):
     for t in TIMES:
         np.testing.assert_allclose(sp.at(t), still.poses([t])[:, 0], rtol=0, atol=1e-12)
         np.testing.assert_allclose(sp.at(t), bs.rest_world, rtol=0, atol=1e-12)
+
+
+def test_gpu_motion_falls_back_where_the_axes_read_the_gust_field_apart(gl):
+    # The pose pass reads one place in the gust field per leaf for its X, Y and R drives:
+    # a rig whose R drive reads elsewhere is posed on the CPU, and says why.
+    from leafwind.motion import LeafSet, Rig
+
+    sc = Scene.default().with_(layout={"kind": "canopy", "count": 60},
+                               wind={"gust_length": 0.3})
+    rig = sc.rig
+    lv = rig.leaves
+    x, y, r = lv.drives
+    assert len(r.gust_lattice) > 2 and np.any(r.gust_frac > 0)
+    moved = r.take(np.arange(len(r)))
+    moved = type(r)(moved.bank, moved.index, moved.offset, gust=moved.gust_lattice,
+                    gust_weight=moved.gust_weight, delay=moved.delay,
+                    gust_node=(moved.gust_node + 1) % len(moved.gust_lattice),
+                    gust_frac=moved.gust_frac)
+    leaves = LeafSet(wx=lv.wx, wy=lv.wy, wr=lv.wr, dx=lv.dx, dy=lv.dy, a=lv.a,
+                     drives=(x, y, moved))
+    sc.__dict__["rig"] = Rig(rig.branches, leaves, rig.branch_index, rig.attachment)
+    rend = Renderer(sc, size=(32, 32), samples=0, shadow_size=128, motion="gpu", ctx=gl)
+    try:
+        assert rend.motion_used == "cpu"
+        assert "gust field" in rend.motion_fallback
+    finally:
+        rend.release()
+    ok = Renderer(Scene.default().with_(layout={"kind": "canopy", "count": 60},
+                                        wind={"gust_length": 0.3}),
+                  size=(32, 32), samples=0, shadow_size=128, motion="gpu", ctx=gl)
+    try:
+        assert ok.motion_used == "gpu"
+    finally:
+        ok.release()

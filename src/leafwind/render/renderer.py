@@ -151,8 +151,8 @@ class Renderer:
     motion : {"gpu", "cpu"}
         Where the motion is evaluated (see the module docstring). ``"gpu"`` falls back to
         the CPU for rigs the pose pass cannot pose (a branch hanging on a leaf-bearing
-        branch, or drives with different gust delays); :attr:`motion_used` says which ran
-        and :attr:`motion_fallback` why.
+        branch, or drives with different gust delays or places in the gust field);
+        :attr:`motion_used` says which ran and :attr:`motion_fallback` why.
     shadows : bool
         Sun shadow map, soft: PCSS-lite, the penumbra widening with the distance from the
         occluder (``Look.shadow_softness``; 0 for a fixed-width PCF edge).
