@@ -137,19 +137,31 @@ class DriveReader:
     """
 
     def __init__(self, drive: Any) -> None:
-        g, s = drive.gust_weight, drive.common_weight
-        n = len(drive)
-        self.reads = []
-        w_own = (1.0 - g) * (1.0 - s)
-        if w_own > 0.0:
-            self.reads.append(_Read(drive.bank, drive.index, drive.offset, w_own))
-        if g > 0.0:
-            self.reads.append(_GustRead(drive, g))
+        s = drive.common_weight
+        self._drive = drive
+        self._reads: list | None = None
         self.common = drive.common if s > 0.0 else None
-        self.w_common = (1.0 - g) * s
-        if not self.reads:  # s = 1 with no gust: the common channel alone
-            self.reads.append(_Read((drive.common,), np.zeros(n, dtype=np.intp),
-                                    np.zeros(n), 0.0))
+        self.w_common = (1.0 - drive.gust_weight) * s
+
+    @property
+    def reads(self) -> list:
+        """The per-leaf cubic reads, built on first use (the compiled kernels read the
+        packed drives instead, and need only :meth:`common_values` from here)."""
+        if self._reads is None:
+            drive = self._drive
+            g, s = drive.gust_weight, drive.common_weight
+            n = len(drive)
+            reads: list = []
+            w_own = (1.0 - g) * (1.0 - s)
+            if w_own > 0.0:
+                reads.append(_Read(drive.bank, drive.index, drive.offset, w_own))
+            if g > 0.0:
+                reads.append(_GustRead(drive, g))
+            if not reads:  # s = 1 with no gust: the common channel alone
+                reads.append(_Read((drive.common,), np.zeros(n, dtype=np.intp),
+                                   np.zeros(n), 0.0))
+            self._reads = reads
+        return self._reads
 
     def common_values(self, t: NDArray) -> NDArray | None:
         """The undelayed common term at ``t`` (T,), weighted; None when there is none."""

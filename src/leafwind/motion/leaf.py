@@ -295,13 +295,21 @@ class ChannelDrive:
         #: ``gust`` is the same tuple (None without a gust).
         self.gust_lattice: tuple = lattice
         self.gust: tuple | None = lattice or None
-        self.gust_node = nd.astype(np.intp)
+        self.gust_node = nd.astype(np.intp, copy=False)
         self.gust_frac = fr
+        self._gust_groups: list | None = None
+
+    def _gust_group_list(self) -> list:
         # Per lattice channel: the leaves reading it as their lower node (weight 1 − f)
-        # and as their upper node (weight f > 0).
-        upper = (self.gust_node + 1) % k
-        self._gust_groups = [(np.flatnonzero(self.gust_node == j),
-                              np.flatnonzero((upper == j) & (fr > 0.0))) for j in range(k)]
+        # and as their upper node (weight f > 0); built on first use (the compiled path
+        # never needs them).
+        if self._gust_groups is None:
+            k = len(self.gust_lattice)
+            upper = (self.gust_node + 1) % k
+            self._gust_groups = [(np.flatnonzero(self.gust_node == j),
+                                  np.flatnonzero((upper == j) & (self.gust_frac > 0.0)))
+                                 for j in range(k)]
+        return self._gust_groups
 
     def take(self, indices: ArrayLike) -> ChannelDrive:
         """The same drive for the leaves ``indices`` only (their own reads, delays and
@@ -323,7 +331,7 @@ class ChannelDrive:
         if len(self.gust_lattice) == 1:  # one channel: exactly the old travelling gust
             return self._eval(self.gust_lattice[0], t[None, :] - self.delay[:, None])
         w0 = 1.0 - self.gust_frac
-        for j, (lower, upper) in enumerate(self._gust_groups):
+        for j, (lower, upper) in enumerate(self._gust_group_list()):
             ch = self.gust_lattice[j]
             if lower.size:
                 out[lower] += w0[lower, None] * self._eval(

@@ -278,30 +278,38 @@ class Wind:
         return p[..., 0] * d[2] - p[..., 2] * d[0]
 
     def gust_lattice(self, axis: int, positions: ArrayLike, *, method: str = "mpd",
-                     loop: float | None = None) -> tuple[tuple, NDArray, NDArray]:
+                     loop: float | None = None,
+                     places: tuple | None = None) -> tuple[tuple, NDArray, NDArray]:
         """The gust lattice that points ``(N, 3)`` read on ``axis``.
 
         Returns ``(channels, node, frac)``: the ``K`` node channels spanning the points
         (node ``k`` is lattice node ``j_min + k``), the node below each point ``(N,)``
         and its fraction of the way to the next ``(N,)``, as
         :class:`~leafwind.motion.ChannelDrive` takes them. A point reads
-        ``(1 − frac)·G_node + frac·G_(node+1)``.
+        ``(1 − frac)·G_node + frac·G_(node+1)``. ``places``: the points' places computed
+        once for several axes (the arrays are then shared).
         """
+        j0, k, node, frac = self._gust_places(positions) if places is None else places
+        base = replace(self.gust_spec(axis), method=method)
+        chans = tuple(_looped(replace(base, seed=self.gust_spec(axis, j0 + i).seed), loop)
+                      .channel() for i in range(k))
+        return chans, node, frac
+
+    def _gust_places(self, positions: ArrayLike) -> tuple[int, int, NDArray, NDArray]:
+        """``(j_min, K, node, frac)`` of points ``(N, 3)`` in the lattice (the same on
+        every axis): the lowest lattice node used, the nodes spanned, each point's node
+        (relative to ``j_min``, modulo :data:`GUST_NODES`) and fraction."""
         spacing = self.gust_spacing
         a = self.across(positions)
         u = np.zeros(a.shape) if math.isinf(spacing) else a / spacing
         j = np.floor(u)
         frac = u - j
-        if a.size == 0:
-            j = frac = np.zeros(0)
         j0 = int(j.min()) if j.size else 0
         top = int((j + (frac > 0)).max()) if j.size else 0
         k = min(top - j0 + 1, GUST_NODES)
-        node = np.mod(j.astype(np.int64) - j0, k).astype(np.intp)
-        base = replace(self.gust_spec(axis), method=method)
-        chans = tuple(_looped(replace(base, seed=self.gust_spec(axis, j0 + i).seed), loop)
-                      .channel() for i in range(k))
-        return chans, node, frac
+        j -= j0
+        node = np.mod(j, k, out=j).astype(np.intp)
+        return j0, k, node, frac
 
     def field(self, points: ArrayLike, times: ArrayLike, *, method: str | tuple = "mpd",
               loop: float | None = None) -> NDArray[np.float64]:
@@ -406,7 +414,7 @@ def _looped(spec: ChannelSpec, loop: float | None) -> ChannelSpec:
 
 def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int],
            wind: Wind, axis: int, delays: NDArray, single: bool,
-           loop: float | None, positions: NDArray) -> ChannelDrive:
+           loop: float | None, positions: NDArray, places: tuple | None) -> ChannelDrive:
     spec = _looped(spec, loop)
     if single:
         bank = (spec.channel(),)
@@ -429,7 +437,8 @@ def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int
             offset = spec.period * g.random(n)
     gust = common = node = frac = None
     if wind.gustiness > 0 and wind.speed > 0:
-        gust, node, frac = wind.gust_lattice(axis, positions, method=spec.method, loop=loop)
+        gust, node, frac = wind.gust_lattice(axis, positions, method=spec.method, loop=loop,
+                                             places=places)
     if wind.sync > 0:
         common = bank[0]
     return ChannelDrive(bank, index, offset, gust=gust, gust_weight=wind.gustiness if gust else 0.0,
@@ -502,12 +511,14 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
     spread = 1.0 + var * g.uniform(-1.0, 1.0, size=(6, n)) if n > 1 else np.ones((6, n))
     base_pos = layout.leaf_rest[:, :3, 3]
     delays = wind.delays(base_pos)
+    # The leaves' places in the gust field, shared by the three axes' drives.
+    places = wind._gust_places(base_pos) if wind.gustiness > 0 and wind.speed > 0 else None
     single = n == 1
     drives = tuple(
         _drive(spec, n, seeds=[bank_seed(seed, spec.seed, i, j)
                                for j in range(_bank_count(spec, k, n))],
                offset_seed=[seed, 100 + i], wind=wind, axis=i, delays=delays, single=single,
-               loop=loop, positions=base_pos)
+               loop=loop, positions=base_pos, places=places)
         for i, spec in enumerate(getattr(p, ax) for ax in AXES)
     )
     leaves = LeafSet(
@@ -523,11 +534,14 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
                      * layout.branch_length / layout.branch_thickness)
     amplitude = np.stack([amp, 0.6 * amp], -1)
     bdelay = wind.delays(layout.branch_rest[:, :3, 3])
+    bplaces = (wind._gust_places(layout.branch_rest[:, :3, 3])
+               if wind.gustiness > 0 and wind.speed > 0 else None)
     kb = max(1, min(k, b))
     bdrives = tuple(
         _drive(bspec, b, seeds=[_seed_int(seed + 1, 10 + i, j) for j in range(kb)],
                offset_seed=[seed + 1, 110 + i], wind=wind, axis=10 + i, delays=bdelay,
-               single=False, loop=loop, positions=layout.branch_rest[:, :3, 3])
+               single=False, loop=loop, positions=layout.branch_rest[:, :3, 3],
+               places=bplaces)
         for i in range(2)
     )
     branches = BranchSet(layout.parent, layout.branch_rest, layout.branch_length,
