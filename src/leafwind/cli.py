@@ -48,7 +48,7 @@ except ImportError:
     _ABORTS = (typer.Abort,)
 
 #: The order ``leafwind --help`` lists the commands in: the main job first.
-COMMAND_ORDER = ("render", "view", "export", "poses", "mesh", "noise", "scene")
+COMMAND_ORDER = ("render", "view", "export", "poses", "wind", "mesh", "noise", "scene")
 
 
 class _OrderedGroup(TyperGroup):

@@ -108,10 +108,4 @@ def test_gpu_motion_falls_back_where_the_axes_read_the_gust_field_apart(gl):
         assert "gust field" in rend.motion_fallback
     finally:
         rend.release()
-    ok = Renderer(Scene.default().with_(layout={"kind": "canopy", "count": 60},
-                                        wind={"gust_length": 0.3}),
-                  size=(32, 32), samples=0, shadow_size=128, motion="gpu", ctx=gl)
-    try:
-        assert ok.motion_used == "gpu"
-    finally:
-        ok.release()
+    # (The rig as built poses on the GPU: test_render's parity test with a fine field.)
