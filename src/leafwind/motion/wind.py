@@ -123,6 +123,11 @@ def gust_correlation(distance: ArrayLike, length: float, *,
     Returns
     -------
     ndarray, the shape of ``distance``
+
+    References
+    ----------
+    G. I. Taylor, "The spectrum of turbulence", Proc. R. Soc. A 164 (1938) (the frozen
+    field carried by the mean wind); ESDU 85020 (1985) for the lateral integral scale.
     """
     r = np.abs(np.asarray(distance, dtype=np.float64))
     if math.isinf(length):
@@ -334,6 +339,11 @@ class Wind:
             there (``N = (1 − g)·[...] + this``); zeros without a gust.
 
         See :meth:`leafwind.scene.Scene.wind_field` for a scene's own field.
+
+        References
+        ----------
+        Taylor's frozen turbulence (Taylor 1938): ``G(p, t) = F(p · e, t − p · d / U)``
+        with ``d`` the direction, ``e = up × d``; docs/method.md, "The gust field".
         """
         from leafwind.motion.leaf import ChannelDrive
 
