@@ -40,7 +40,7 @@ def test_default_scene_is_one_leaf_on_a_twig_with_the_species_motion():
     ("[wind]\nsped = 3", r"wind\.sped: unknown key; did you mean 'wind\.speed'\?"),
     ("duraton = 3", r"did you mean 'duration'"),
     ("[motion.x]\nbeta = 3.4", r"motion\.x\.beta must be < 3, got 3\.4"),
-    ("[layout]\nkind = 'bush'", r"layout\.kind must be one of .*'canopy', got 'bush'"),
+    ("[layout]\nkind = 'bush'", r"layout\.kind must be one of .*'canopy'.*, got 'bush'"),
     ("[wind]\npreset = 'hurricane'", r"wind\.preset must be one of"),
     ("fps = 'fast'", r"fps must be a valid number.*got 'fast'"),
     ("x = [", r"invalid TOML"),

@@ -7,7 +7,17 @@ layouts at rest (:mod:`.layouts`); wind presets and the mapping onto the channel
 """
 
 from leafwind.motion.hierarchy import BranchSet, Poses, Rig
-from leafwind.motion.layouts import LAYOUTS, Layout, canopy, mat_frame, single_leaf, twig
+from leafwind.motion.layouts import (
+    LAYOUTS,
+    TREE_PRESETS,
+    Layout,
+    canopy,
+    grove,
+    mat_frame,
+    single_leaf,
+    tree,
+    twig,
+)
 from leafwind.motion.leaf import (
     AXES,
     ChannelDrive,
@@ -40,6 +50,7 @@ __all__ = [
     "LAYOUTS",
     "PETIOLE_MODES",
     "PRESETS",
+    "TREE_PRESETS",
     "BranchPoser",
     "BranchSet",
     "ChannelDrive",
@@ -53,6 +64,7 @@ __all__ = [
     "Wind",
     "build_rig",
     "canopy",
+    "grove",
     "leaf_local_transforms",
     "mat_apply",
     "mat_compose",
@@ -70,5 +82,6 @@ __all__ = [
     "petiole_end",
     "quat_from_mat",
     "single_leaf",
+    "tree",
     "twig",
 ]

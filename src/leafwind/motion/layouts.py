@@ -1,4 +1,4 @@
-"""Where branches and leaves sit at rest: a single leaf, a twig, a procedural canopy.
+"""Where branches and leaves sit at rest: a single leaf, a twig, a canopy, trees, a grove.
 
 A :class:`Layout` is pure geometry at rest, in world coordinates: branch frames (origin at
 the base, +Z along the branch), leaf frames (origin at the petiole base on its twig, +Z
@@ -21,9 +21,10 @@ from leafwind._rng import RngLike, as_generator
 from leafwind._validate import check_int, check_real
 from leafwind.errors import MotionError
 
-__all__ = ["LAYOUTS", "Layout", "canopy", "mat_frame", "single_leaf", "twig"]
+__all__ = ["LAYOUTS", "TREE_PRESETS", "Layout", "canopy", "grove", "mat_frame", "single_leaf",
+           "tree", "twig"]
 
-LAYOUTS = ("single", "twig", "canopy")
+LAYOUTS = ("single", "twig", "canopy", "tree", "grove")
 UP = np.array([0.0, 1.0, 0.0])
 
 
@@ -83,6 +84,16 @@ class Layout:
         Each leaf's frame at rest (origin on its twig's axis).
     leaf_scale : ndarray of shape (L,)
         Size of each leaf relative to the species' lamina and petiole.
+    branch_top : ndarray of shape (B,), optional
+        Each branch's top diameter over its base diameter (the bark tube's taper). None:
+        :data:`DEFAULT_TOP_RATIO` for every branch.
+    branch_stem : ndarray of int, shape (B,), optional
+        The first segment of the stem each branch belongs to (a curved stem is a chain of
+        straight segments, each a branch whose parent is the previous one). The segments
+        of a stem share its sway (see :meth:`sway_share`). None: every branch is a stem.
+    ground : float, optional
+        Height (y) of the ground the layout stands on (0 for trees); None: no ground of
+        its own (the renderer puts one below the scene).
     """
 
     parent: NDArray[np.intp]
@@ -92,10 +103,47 @@ class Layout:
     leaf_branch: NDArray[np.intp]
     leaf_rest: NDArray[np.float64]
     leaf_scale: NDArray[np.float64]
+    branch_top: NDArray[np.float64] | None = None
+    branch_stem: NDArray[np.intp] | None = None
+    ground: float | None = None
 
     @property
     def n_leaves(self) -> int:
         return int(self.leaf_branch.size)
+
+    @property
+    def top_ratio(self) -> NDArray[np.float64]:
+        """Top over base diameter of each branch's bark tube, (B,)."""
+        if self.branch_top is None:
+            return np.full(self.parent.size, DEFAULT_TOP_RATIO)
+        return self.branch_top
+
+    def sway_share(self) -> tuple[NDArray, NDArray, NDArray, NDArray[np.intp]]:
+        """How the segments of a stem share its sway: ``(length, thickness, weight, stem)``.
+
+        ``length`` and ``thickness`` (B,) are those of the stem each branch belongs to (its
+        whole length, its base diameter): the sway amplitude is the stem's. ``weight``
+        (B,) splits it over the stem's segments like a cantilever's curvature, largest at
+        the base: segment k of n gets ``(n − k − ½) / (n² / 2)`` (equal segments), so the
+        weights of a stem sum to 1 and a stem of 8 segments turns at its tip by the
+        stem's amplitude, not 8 times it. Every segment reads the stem's noise, so the
+        stem bends as one.
+        """
+        n = self.parent.size
+        stem = np.arange(n) if self.branch_stem is None else self.branch_stem
+        length = np.bincount(stem, weights=self.branch_length, minlength=n)[stem]
+        thickness = self.branch_thickness[stem]
+        start = np.zeros(n)
+        for b in np.flatnonzero(stem != np.arange(n)):  # chains only; parents come first
+            start[b] = start[self.parent[b]] + self.branch_length[self.parent[b]]
+        mid = start + 0.5 * self.branch_length
+        w = self.branch_length * (length - mid)
+        total = np.bincount(stem, weights=w, minlength=n)[stem]
+        return length, thickness, w / total, stem
+
+
+#: The bark tube's top/base diameter ratio of a layout that gives none.
+DEFAULT_TOP_RATIO = 0.55
 
 
 def _twig_leaves(base: NDArray, direction: NDArray, length: NDArray, pairs: int,
@@ -274,3 +322,191 @@ def canopy(n_leaves: int, *, rng: RngLike = 0, height: float = 3.0, pairs: int =
                                          np.full(n_twigs, 0.004)]),
         leaf_branch=leaf_branch, leaf_rest=leaf_rest, leaf_scale=scale[:n],
     )
+
+
+def _tree_presets() -> tuple[str, ...]:
+    from leafwind.motion._weber_penn import preset_names
+
+    return preset_names()
+
+
+#: The tree presets (``preset=`` of :func:`tree` and :func:`grove`): the TOML files in
+#: ``leafwind/data/trees``, see docs/trees.md.
+TREE_PRESETS = _tree_presets()
+
+
+def _check_preset(preset: str) -> str:
+    from leafwind._validate import check_choice
+
+    return check_choice("preset", preset, TREE_PRESETS, error=MotionError)
+
+
+def _tree_arrays(preset: str, n_leaves: int | None, g: np.random.Generator,
+                 variation: float) -> dict[str, NDArray]:
+    from leafwind.motion._weber_penn import build, load_preset
+
+    p = load_preset(preset)
+    n = p.leaves if n_leaves is None else n_leaves
+    return build(p, g, n, variation)
+
+
+def _layout_of(parts: list[dict[str, NDArray]], offsets: NDArray) -> Layout:
+    """One layout from trees' arrays, each moved by its ``offsets`` row (x, 0, z)."""
+    nb = np.cumsum([0] + [p["parent"].size for p in parts])
+    cat = {}
+    for key in ("parent", "stem", "leaf_branch"):
+        cat[key] = np.concatenate([np.where(p[key] >= 0, p[key] + nb[i], -1) if key == "parent"
+                                   else p[key] + nb[i] for i, p in enumerate(parts)])
+    rest, leaf = [], []
+    for p, off in zip(parts, offsets, strict=True):
+        r = p["rest"].copy()
+        r[:, :3, 3] += off
+        lr = p["leaf_rest"].copy()
+        lr[:, :3, 3] += off
+        rest.append(r)
+        leaf.append(lr)
+    r0 = np.concatenate([p["r0"] for p in parts])
+    r1 = np.concatenate([p["r1"] for p in parts])
+    return Layout(parent=cat["parent"].astype(np.intp), branch_rest=np.concatenate(rest),
+                  branch_length=np.concatenate([p["length"] for p in parts]),
+                  branch_thickness=2.0 * r0, leaf_branch=cat["leaf_branch"].astype(np.intp),
+                  leaf_rest=np.concatenate(leaf),
+                  leaf_scale=np.concatenate([p["leaf_scale"] for p in parts]),
+                  branch_top=r1 / r0, branch_stem=cat["stem"].astype(np.intp), ground=0.0)
+
+
+def tree(n_leaves: int | None = None, *, preset: str = "cornus-walteri", rng: RngLike = 0,
+         variation: float = 0.2, position: ArrayLike = (0.0, 0.0)) -> Layout:
+    """A tree of Weber & Penn's model, standing on the ground (y = 0).
+
+    Parameters
+    ----------
+    n_leaves : int, optional
+        Leaves (None: the preset's). Only the twigs change with it (their number per
+        stem, in proportion): the trunk and branches, and so the branches posed per frame,
+        stay those of the preset and seed.
+    preset : str
+        One of :data:`TREE_PRESETS` (docs/trees.md).
+    rng : int, Generator, SeedSequence or None
+        Draws the whole tree (lengths, angles, curves) and the per-leaf variation.
+    variation : float
+        Per-leaf spread of size and angles, 0-1.
+    position : (float, float)
+        ``(x, z)`` of the trunk's base, metres.
+
+    Returns
+    -------
+    Layout
+        Branches parents first: the trunk's segments, then each level's stems (each a
+        chain of straight segments), the twigs last; ``branch_top``, ``branch_stem`` set,
+        ``ground = 0``.
+
+    References
+    ----------
+    J. Weber and J. Penn, "Creation and rendering of realistic trees", SIGGRAPH 1995.
+    """
+    preset = _check_preset(preset)
+    if n_leaves is not None:
+        n_leaves = check_int("n_leaves", n_leaves, lo=1, hi=10_000_000, error=MotionError)
+    var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
+    pos = _xz(position, "position")
+    g = as_generator(rng)
+    return _layout_of([_tree_arrays(preset, n_leaves, g, var)],
+                      np.array([[pos[0], 0.0, pos[1]]]))
+
+
+def _xz(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    a = np.asarray(value, dtype=np.float64)
+    if a.shape[-1:] != (2,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1e4):
+        raise MotionError(param=name, value=np.asarray(value).tolist(),
+                          allowed="(x, z) pairs of finite numbers, |x|, |z| ≤ 10^4 m")
+    return a
+
+
+def _crown_radius(part: dict[str, NDArray]) -> float:
+    """Horizontal reach of a tree from its trunk's base, metres."""
+    pts = np.concatenate([part["rest"][:, :3, 3], part["leaf_rest"][:, :3, 3]])
+    return float(np.max(np.hypot(pts[:, 0], pts[:, 2]))) + 0.1
+
+
+def grove(trees: int | None = None, *, positions: ArrayLike | None = None,
+          preset: str = "cornus-walteri", n_leaves: int | None = None, rng: RngLike = 0,
+          variation: float = 0.2) -> Layout:
+    """Several trees on the ground: ``trees`` placed at random, or at ``positions``.
+
+    Parameters
+    ----------
+    trees : int, optional
+        How many trees, 1-1000, placed by dart throwing (Poisson-disc) so that no two
+        crowns overlap: each tree in turn at the first of up to 100 random points in a
+        square (about 2.5 times the crowns' area) at least the sum of the two crown radii
+        from every tree placed, the square grown by 10 % when none is. Default: 5 when
+        ``positions`` is not given.
+    positions : array_like of shape (N, 2), optional
+        ``(x, z)`` of each trunk, metres (instead of ``trees``).
+    preset : str
+        Every tree's preset (:data:`TREE_PRESETS`).
+    n_leaves : int, optional
+        Leaves of each tree (None: the preset's).
+    rng : int, Generator, SeedSequence or None
+        Tree i is drawn from ``SeedSequence([seed, i])`` (its own seed), the placement from
+        ``SeedSequence([seed, 1_000_003])``.
+
+    Returns
+    -------
+    Layout
+        The trees in order, each tree's branches parents first: branch 0 is the first
+        tree's trunk.
+    """
+    preset = _check_preset(preset)
+    if trees is not None and positions is not None:
+        raise MotionError(param="positions", allowed="either trees or positions, not both")
+    if positions is not None:
+        pos = _xz(positions, "positions").reshape(-1, 2)
+        if pos.shape[0] == 0 or np.asarray(positions).ndim != 2:
+            raise MotionError(param="positions", value=np.asarray(positions).tolist(),
+                              allowed="a list of (x, z) pairs, at least one")
+        if pos.shape[0] > 1000:
+            raise MotionError(param="positions", value=f"{pos.shape[0]} trees",
+                              allowed="at most 1000")
+        count = pos.shape[0]
+    else:
+        count = check_int("trees", 5 if trees is None else trees, lo=1, hi=1000,
+                          error=MotionError)
+    if n_leaves is not None:
+        n_leaves = check_int("n_leaves", n_leaves, lo=1, hi=10_000_000, error=MotionError)
+    var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
+    seed = _seed_of(rng)
+    parts = [_tree_arrays(preset, n_leaves, np.random.default_rng(
+        np.random.SeedSequence([seed, i])), var) for i in range(count)]
+    if positions is None:
+        radii = np.array([_crown_radius(p) for p in parts])
+        pos = _place(radii, np.random.default_rng(np.random.SeedSequence([seed, 1_000_003])))
+    offsets = np.stack([pos[:, 0], np.zeros(count), pos[:, 1]], -1)
+    return _layout_of(parts, offsets)
+
+
+def _seed_of(rng: RngLike) -> int:
+    if isinstance(rng, int) and not isinstance(rng, bool) and rng >= 0:
+        return rng
+    return int(as_generator(rng).integers(0, 2**63 - 1))
+
+
+def _place(radii: NDArray, g: np.random.Generator) -> NDArray[np.float64]:
+    """Dart throwing: centres ``(N, 2)`` whose discs of ``radii`` do not overlap."""
+    side = math.sqrt(2.5 * float(np.sum(math.pi * radii**2)))
+    placed: list[NDArray] = []
+    for r in radii:
+        while True:
+            cand = g.uniform(-side / 2, side / 2, size=(100, 2))
+            if not placed:
+                placed.append(np.zeros(2) if len(radii) == 1 else cand[0])
+                break
+            p = np.array(placed)
+            rr = radii[: len(placed)]
+            ok = np.all(np.linalg.norm(cand[:, None] - p[None], axis=-1) >= r + rr[None], axis=1)
+            if np.any(ok):
+                placed.append(cand[int(np.argmax(ok))])
+                break
+            side *= 1.1
+    return np.array(placed)

@@ -424,7 +424,8 @@ def _looped(spec: ChannelSpec, loop: float | None) -> ChannelSpec:
 
 def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int],
            wind: Wind, axis: int, delays: NDArray, single: bool,
-           loop: float | None, positions: NDArray, places: tuple | None) -> ChannelDrive:
+           loop: float | None, positions: NDArray, places: tuple | None,
+           rows: NDArray | None = None) -> ChannelDrive:
     spec = _looped(spec, loop)
     if single:
         bank = (spec.channel(),)
@@ -445,6 +446,8 @@ def _drive(spec: ChannelSpec, n: int, *, seeds: list[int], offset_seed: list[int
             # (spread over a period) make the leaves of one block independent-looking.
             index = (np.arange(n) * k // n).astype(np.intp)
             offset = spec.period * g.random(n)
+    if rows is not None:  # each takes the channel and offset of its ``rows`` entry
+        index, offset = index[rows], offset[rows]
     gust = common = node = frac = None
     if wind.gustiness > 0 and wind.speed > 0:
         gust, node, frac = wind.gust_lattice(axis, positions, method=spec.method, loop=loop,
@@ -539,19 +542,22 @@ def build_rig(layout: Layout, leaf: LeafMotionParams | None = None, wind: Wind |
 
     # Branches: amplitude from length / thickness and the wind; slow, smooth channels.
     bspec = wind.channel(branch_channel or ChannelSpec(beta=2.6, period=12.0, seed=11))
+    # A stem of several segments (Layout.sway_share): the stem's amplitude, split over its
+    # segments, and every segment reads the stem's noise (index, offset, gust delay).
     b = layout.parent.size
-    amp = np.minimum(0.35, 0.004 * wind.strength * onset_factor(wind.speed, layout.branch_thickness)
-                     * layout.branch_length / layout.branch_thickness)
+    s_len, s_thick, share, stem = layout.sway_share()
+    amp = share * np.minimum(0.35, 0.004 * wind.strength * onset_factor(wind.speed, s_thick)
+                             * s_len / s_thick)
     amplitude = np.stack([amp, 0.6 * amp], -1)
-    bdelay = wind.delays(layout.branch_rest[:, :3, 3])
-    bplaces = (wind._gust_places(layout.branch_rest[:, :3, 3])
-               if wind.gustiness > 0 and wind.speed > 0 else None)
+    # Every segment of a stem reads the gust where its stem starts (delay and lattice).
+    bpos = layout.branch_rest[stem, :3, 3]
+    bdelay = wind.delays(bpos)
+    bplaces = (wind._gust_places(bpos) if wind.gustiness > 0 and wind.speed > 0 else None)
     kb = max(1, min(k, b))
     bdrives = tuple(
         _drive(bspec, b, seeds=[_seed_int(seed + 1, 10 + i, j) for j in range(kb)],
                offset_seed=[seed + 1, 110 + i], wind=wind, axis=10 + i, delays=bdelay,
-               single=False, loop=loop, positions=layout.branch_rest[:, :3, 3],
-               places=bplaces)
+               single=False, loop=loop, positions=bpos, places=bplaces, rows=stem)
         for i in range(2)
     )
     branches = BranchSet(layout.parent, layout.branch_rest, layout.branch_length,

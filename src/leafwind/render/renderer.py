@@ -92,7 +92,10 @@ def scene_bounds(scene: Any) -> NDArray[np.float64]:
     pts = np.concatenate([lay.leaf_rest[:, :3, 3], tips, lay.branch_rest[:, :3, 3], ends])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.5 * float(np.max(reach)) * 0.6
-    return np.stack([lo - pad, hi + pad])
+    lo, hi = lo - pad, hi + pad
+    if lay.ground is not None:  # a tree on the ground: nothing of it below
+        lo[1] = max(lo[1], lay.ground)
+    return np.stack([lo, hi])
 
 
 @dataclass
@@ -379,7 +382,7 @@ class Renderer:
         size = np.zeros((nb, 4), dtype=np.float32)
         size[:, 0] = br.thickness / 2
         size[:, 1] = br.length
-        size[:, 2] = 0.55
+        size[:, 2] = self.scene.layout.top_ratio
         self._vaos: list[tuple[str, Any, Any, int, str]] = []  # (part, vao, prog, n, mesh)
         self._dyn: dict[str, Any] = {}
         self._inst_bufs: list[Any] = []
@@ -762,6 +765,11 @@ class Renderer:
 
     @property
     def ground_y(self) -> float:
+        """The ground plane's height: the layout's ground (trees stand at y = 0), else
+        ``Look.ground_drop`` scene sizes below the scene."""
+        ground = self.scene.layout.ground
+        if ground is not None:
+            return float(ground)
         lo, hi = self.bounds
         return float(lo[1] - self.look.ground_drop * 0.25 * float(np.linalg.norm(hi - lo)))
 

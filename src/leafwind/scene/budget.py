@@ -55,13 +55,24 @@ def leaf_count(config: Any) -> int:
         return 1
     if c.kind == "twig":
         return 2 * int(c.pairs)
-    return int(c.count)
+    if c.kind == "canopy":
+        return int(c.count)
+    # A tree: count (per tree) when given, else the preset's leaves (a number in its file).
+    from leafwind.motion._weber_penn import load_preset
+
+    per_tree = int(c.count) if "count" in c.model_fields_set else load_preset(c.preset).leaves
+    if c.kind == "tree":
+        return per_tree
+    trees = len(c.positions) if c.positions is not None else (c.trees or 5)
+    return per_tree * trees
 
 
 def _leaf_knobs(config: Any) -> tuple[str, ...]:
     """The key that sets the leaf count of this layout."""
     kind = config.layout.kind
-    return {"single": (), "twig": ("layout.pairs",), "canopy": ("layout.count",)}[kind]
+    return {"single": (), "twig": ("layout.pairs",), "canopy": ("layout.count",),
+            "tree": ("layout.count",),
+            "grove": ("layout.count", "layout.trees")}[kind]
 
 
 def frame_count(duration: float, fps: float) -> int:

@@ -121,15 +121,50 @@ class LeafConfig(_Model):
     scale: Float = Field(default=1.0, gt=0, le=100)
 
 
+def _tree_preset(value: str) -> str:
+    from leafwind.motion.layouts import TREE_PRESETS
+
+    if value not in TREE_PRESETS:
+        raise ValueError("one of " + ", ".join(map(repr, TREE_PRESETS)))
+    return value
+
+
+def _positions(value: Any) -> Any:
+    if not isinstance(value, list | tuple) or not value or any(
+            not isinstance(p, list | tuple) or len(p) != 2 for p in value):
+        raise ValueError("a non-empty list of [x, z] pairs")
+    return value
+
+
+#: A tree preset's name (a file of ``leafwind/data/trees``).
+TreePreset = Annotated[Str, AfterValidator(_tree_preset)]
+Positions = Annotated[list[tuple[Annotated[Float, Field(ge=-1e4, le=1e4)],
+                                 Annotated[Float, Field(ge=-1e4, le=1e4)]]],
+                      BeforeValidator(_positions), Field(max_length=1000)]
+
+
 class LayoutConfig(_Model):
-    kind: Literal["single", "twig", "canopy"] = "single"
+    """What carries the leaves. ``tree`` and ``grove`` are Weber & Penn trees from a
+    preset (docs/trees.md); ``count`` there is the leaves of each tree, when given."""
+
+    kind: Literal["single", "twig", "canopy", "tree", "grove"] = "single"
     count: Int = Field(default=1, ge=1, le=10_000_000)
+    preset: TreePreset = "cornus-walteri"
+    trees: Int | None = Field(default=None, ge=1, le=1000)
+    positions: Positions | None = None
     pairs: Int = Field(default=3, ge=1, le=100)
     twig_length: Float = Field(default=0.08, gt=0, le=10)
     twig_thickness: Float = Field(default=0.003, gt=0, le=1)
     height: Float = Field(default=3.0, gt=0, le=100)
     variation: Float = Field(default=0.2, ge=0, le=1)
     branches: Int | None = Field(default=None, ge=1, le=1000)
+
+    @model_validator(mode="after")
+    def _grove_keys(self) -> LayoutConfig:
+        if self.trees is not None and self.positions is not None:
+            raise _KeyError("positions", "unset when layout.trees is set (give one of them)",
+                            self.positions)
+        return self
 
 
 class WindConfig(_Model):

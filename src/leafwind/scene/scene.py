@@ -31,7 +31,9 @@ from leafwind.motion import (
     Wind,
     build_rig,
     canopy,
+    grove,
     single_leaf,
+    tree,
     twig,
 )
 from leafwind.scene.config import SceneConfig, config_error, load_scene_config, scene_error
@@ -188,8 +190,14 @@ class Scene:
             if c.kind == "twig":
                 return twig(pairs=c.pairs, length=c.twig_length, thickness=c.twig_thickness,
                             variation=c.variation, rng=seed)
-            return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs,
-                          variation=c.variation, branches=c.branches)
+            if c.kind == "canopy":
+                return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs,
+                              variation=c.variation, branches=c.branches)
+            count = c.count if "count" in c.model_fields_set else None
+            if c.kind == "tree":
+                return tree(count, preset=c.preset, rng=seed, variation=c.variation)
+            return grove(c.trees, positions=c.positions, preset=c.preset, n_leaves=count,
+                         rng=seed, variation=c.variation)
 
     @cached_property
     def rig(self) -> Rig:
