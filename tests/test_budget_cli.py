@@ -129,7 +129,10 @@ def test_render_streams_so_its_memory_is_flat_in_the_duration(tmp_path, capsys):
     assert fast.memory == short.memory
     # poses does not stream yet: its estimate grows with the frames.
     grow = poses_estimate(sc, duration=3600.0).memory - poses_estimate(sc).memory
-    assert grow == 500 * (108_000 - 300) * B.POSES_BYTES_PER_LEAF_FRAME
+    from leafwind.scene.budget import branch_count
+
+    assert grow == (108_000 - 300) * (500 * B.POSES_BYTES_PER_LEAF_FRAME
+                                      + branch_count(sc.config) * 128)  # + branch_world
     # An hour of 500 leaves is far inside the default work budget; a GIF is not flat.
     assert long.leaf_frames < B.MAX_LEAF_FRAMES
     gif = render_estimate(sc, duration=3600.0, fmt="gif")

@@ -26,6 +26,8 @@ SCENES = {
                           layout={"kind": "twig", "pairs": 3, "variation": 0.3}),
     "canopy200": lambda: scene(seed=5, duration=1.0, fps=24.0,
                                layout={"kind": "canopy", "count": 200}),
+    "branch": lambda: scene(seed=2, duration=1.0, fps=12.0,
+                            layout={"kind": "tree", "preset": "branch"}),
 }
 
 

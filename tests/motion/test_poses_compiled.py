@@ -29,11 +29,12 @@ def _scenes():
         # A fine gust field: many lattice nodes over the canopy, blended at every leaf.
         "field": sc.with_(layout={"kind": "canopy", "count": 200},
                           wind={"gust_length": 0.4, "gustiness": 0.7}),
+        "tree": sc.with_(layout={"kind": "tree", "count": 60}, wind={"preset": "gale"}),
     }
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["default", "twig", "canopy", "anchored", "field"])
+@pytest.mark.parametrize("name", ["default", "twig", "canopy", "anchored", "field", "tree"])
 def test_compiled_poses_equal_the_numpy_reference(name):
     sc = _scenes()[name]
     with warnings.catch_warnings():
@@ -66,6 +67,26 @@ def test_poses_file_arrays_equal_the_reference_in_blocks(monkeypatch):
     ref = sc.rig.poses(t, jit=False)
     for k in POSES_ARRAYS[1:]:
         np.testing.assert_allclose(arrays[k], getattr(ref, k), atol=1e-12, rtol=0, err_msg=k)
+    np.testing.assert_allclose(arrays["branch_world"], ref.branch, atol=1e-12, rtol=0)
+
+
+@needs_jit
+def test_poses_file_branch_world_is_every_branch_in_order():
+    sc = _scenes()["tree"]
+    t = sc.times()[:9]
+    arrays = poses_arrays(sc, t)
+    ref = sc.rig.poses(t, jit=False)
+    nb = len(sc.rig.branches)
+    assert arrays["branch_world"].shape == (nb, 9, 4, 4)
+    np.testing.assert_allclose(arrays["branch_world"], ref.branch, atol=1e-12, rtol=0)
+    # Branch 0 is the trunk, standing at the origin; the leaves hang on the twigs' frames.
+    assert np.all(arrays["branch_world"][0, :, :3, 3] == 0.0)
+    assert np.array_equal(arrays["branch_parent"], sc.rig.branches.parent)
+    assert arrays["branch_parent"][0] == -1
+    # world = branch_world[leaf's twig] · attachment · local
+    bi = arrays["branch_index"]
+    w = arrays["branch_world"][bi] @ arrays["attachment"][:, None] @ arrays["local"]
+    np.testing.assert_allclose(w, arrays["world"], atol=1e-12, rtol=0)
 
 
 @needs_jit
@@ -102,12 +123,13 @@ def test_float32_arrays_are_the_reference_rounded(name):
     t = sc.times()[:30]
     a32 = poses_arrays(sc, t, dtype="float32")
     ref = sc.rig.poses(t, jit=False)
-    for k in POSES_ARRAYS[1:]:
+    for k, r in [(k, getattr(ref, k)) for k in POSES_ARRAYS[1:]] + [("branch_world",
+                                                                     ref.branch)]:
         assert a32[k].dtype == np.float32, k
-        assert _within_float32_rounding(a32[k], getattr(ref, k)), k
+        assert _within_float32_rounding(a32[k], r), k
         # and not merely close: rounding error, not a float32 computation's
-        assert np.max(np.abs(a32[k] - getattr(ref, k).astype(np.float32))) <= (
-            np.spacing(np.float32(np.abs(getattr(ref, k)).max()))), k
+        assert np.max(np.abs(a32[k] - r.astype(np.float32))) <= (
+            np.spacing(np.float32(np.abs(r).max()))), k
     assert a32["times"].dtype == np.float64 and a32["attachment"].dtype == np.float64
     with pytest.raises(Exception, match="dtype"):
         poses_arrays(sc, t, dtype="float16")
@@ -127,7 +149,7 @@ def test_cli_poses_float32_half_the_file(tmp_path):
     assert sorted(z64.files) == sorted(z32.files)
     for k in z64.files:
         assert z32[k].shape == z64[k].shape, k
-        if k in POSES_ARRAYS[1:]:
+        if k in (*POSES_ARRAYS[1:], "branch_world"):
             assert z32[k].dtype == np.float32
             assert _within_float32_rounding(z32[k], z64[k]), k
         else:

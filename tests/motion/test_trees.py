@@ -178,8 +178,8 @@ def test_no_branch_enters_the_trunk(preset):
                      r0[trunk] * lay.top_ratio[trunk])
     others = np.flatnonzero(lev > 0)
     s = np.linspace(0.0, 1.0, 21)
-    pts = lay.branch_rest[others, None, :3, 3] + (s[None, :, None]
-                                                  * (tips[others] - lay.branch_rest[others, :3, 3])[:, None])
+    start = lay.branch_rest[others, :3, 3]
+    pts = start[:, None] + s[None, :, None] * (tips[others] - start)[:, None]
     clear = tube.clearance(pts.reshape(-1, 3)).reshape(others.size, s.size)
     # Level-1 stems touch the bark at their base only; every other point is outside.
     on_trunk = np.isin(lay.parent[others], trunk) & _lateral(lay)[others]

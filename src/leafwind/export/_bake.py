@@ -21,12 +21,23 @@ from leafwind.errors import ExportError
 from leafwind.export.keyframes import quat_continuous
 from leafwind.scene.limits import check_duration, check_fps
 
-__all__ = ["BRANCH_SLICES", "BRANCH_TAPER", "BakedClip", "bake", "branch_world", "check_options",
+__all__ = ["BRANCH_SLICES", "BRANCH_TAPER", "BakedClip", "bake", "bark_tapers", "branch_world",
+           "check_options",
            "key_times",
            "leaf_tracks", "loop_periods"]
 
 BRANCH_TAPER = 0.6   # top radius / base radius of the branch mesh (the bark tube)
 BRANCH_SLICES = 8
+
+
+def bark_tapers(scene: Any) -> NDArray[np.float64]:
+    """Top/base radius of each branch's bark tube in an export, (B,): the layout's own
+    taper (``Layout.branch_top``) on a grid of 1/20, so that a few meshes serve every
+    branch; :data:`BRANCH_TAPER` for a layout that gives none."""
+    lay = scene.layout
+    if lay.branch_top is None:
+        return np.full(lay.parent.size, BRANCH_TAPER)
+    return np.clip(np.round(np.asarray(lay.branch_top) * 20.0) / 20.0, 0.05, 1.0)
 
 
 # --------------------------------------------------------------------------- times

@@ -68,7 +68,6 @@ from leafwind.errors import ExportError
 from leafwind.export._bake import (
     _CHUNK_KEYS,
     BRANCH_SLICES,
-    BRANCH_TAPER,
     BakedClip,
     _bake_branches,
     _bake_leaves,
@@ -79,6 +78,7 @@ from leafwind.export._bake import (
     _quats,
     _reach,
     bake,
+    bark_tapers,
     branch_world,
     check_options,
     key_times,
@@ -116,21 +116,26 @@ def _materials(p: GltfPacker, texture_png: bytes) -> tuple[int, int, int]:
             mat("bark", [0.23, 0.17, 0.11, 1.0], 0.95, False))
 
 
-def _meshes(p: GltfPacker, scene: Any, mats: tuple[int, int, int]) -> tuple[int, int, int]:
+def _meshes(p: GltfPacker, scene: Any,
+            mats: tuple[int, int, int]) -> tuple[int, int, NDArray[np.intp]]:
+    """Mesh indices: the lamina, the petiole, and each branch's bark tube (one mesh per
+    taper of :func:`bark_tapers`; one named ``branch`` where all share it)."""
     from leafwind.geometry import leaf_meshes, petiole_mesh
 
     parts = leaf_meshes(scene.leaf_spec, sides="upper")
+    tapers = bark_tapers(scene)
+    kinds, which = np.unique(tapers, return_inverse=True)
+    bark = [(f"branch_taper_{k:.2f}" if kinds.size > 1 else "branch",
+             petiole_mesh(1.0, float(k), 1.0, BRANCH_SLICES), mats[2]) for k in kinds]
     out = []
     for name, mesh, m in (("leaf_lamina", parts["lamina"], mats[0]),
-                          ("leaf_petiole", parts["petiole"], mats[1]),
-                          ("branch", petiole_mesh(1.0, BRANCH_TAPER, 1.0, BRANCH_SLICES),
-                           mats[2])):
+                          ("leaf_petiole", parts["petiole"], mats[1]), *bark):
         uvs = mesh.uvs if m == mats[0] else None  # only the lamina is textured
         prim = p.add_mesh_primitive(mesh.positions, mesh.normals, uvs, mesh.indices,
                                     material=m)
         p.doc.meshes.append(gl.Mesh(name=name, primitives=[prim]))
         out.append(len(p.doc.meshes) - 1)
-    return out[0], out[1], out[2]
+    return out[0], out[1], np.asarray(out[2:], dtype=np.intp)[which]
 
 
 def _f32(a: NDArray) -> NDArray[np.float32]:
@@ -278,7 +283,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         children[b].append(nlf + i)
     radius = 0.5 * rig.branches.thickness
     nodes = [gl.Node(name=f"branch_{b}", children=children[b]) for b in range(n_b)]
-    nodes += [gl.Node(name=f"branch_{b}_mesh", mesh=m_branch,
+    nodes += [gl.Node(name=f"branch_{b}_mesh", mesh=int(m_branch[b]),
                       scale=[float(radius[b]), float(radius[b]), float(rig.branches.length[b])])
               for b in range(n_b)]
     nodes += [gl.Node(name=f"leaf_{i}", children=[nla + i, npe + i],

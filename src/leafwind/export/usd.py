@@ -72,13 +72,13 @@ from leafwind.errors import ExportError
 from leafwind.export._bake import (
     _CHUNK_KEYS,
     BRANCH_SLICES,
-    BRANCH_TAPER,
     _bake_branches,
     _close_loop,
     _leaf_texture_png,
     _loop_flag,
     _nearest_rigid,
     _reach,
+    bark_tapers,
     branch_world,
     check_options,
     key_times,
@@ -329,8 +329,10 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
 
     scale = np.asarray(scene.leaf_scale, dtype=np.float64)
     reach_b, reach_l = _reach(scene, times, scale)
+    tapers = bark_tapers(scene)
+    tubes = {float(k): petiole_mesh(1.0, float(k), 1.0, BRANCH_SLICES) for k in np.unique(tapers)}
     _branches(stage, scene, times, loop, tolerance, reach_b, mats["bark"],
-              petiole_mesh(1.0, BRANCH_TAPER, 1.0, BRANCH_SLICES))
+              [tubes[float(k)] for k in tapers])
     parts = leaf_meshes(scene.leaf_spec, sides="upper")
     inst = UsdGeom.PointInstancer.Define(stage, "/leafwind/leaves")
     stage.DefinePrim("/leafwind/leaves/Prototypes", "Scope")
@@ -359,7 +361,7 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
 
 
 def _branches(stage: Any, scene: Any, times: NDArray, loop: bool, tolerance: float | None,
-              reach_b: NDArray, bark_mat: Any, unit: Any) -> None:
+              reach_b: NDArray, bark_mat: Any, unit: list[Any]) -> None:
     from pxr import Gf, Sdf, UsdGeom
 
     rig = scene.rig
@@ -400,7 +402,7 @@ def _branches(stage: Any, scene: Any, times: NDArray, loop: bool, tolerance: flo
             attr = r_op.GetAttr()
             samples.append((attr, {float(k): Gf.Quatf(qk[3], qk[0], qk[1], qk[2])
                                    for k, qk in zip(kr.tolist(), q.tolist(), strict=True)}))
-        m = _mesh(stage, f"{paths[b]}/bark", unit, st=False,
+        m = _mesh(stage, f"{paths[b]}/bark", unit[b], st=False,
                   double_sided=False)
         m.AddScaleOp().Set(Gf.Vec3f(float(radius[b]), float(radius[b]),
                                     float(rig.branches.length[b])))

@@ -67,6 +67,27 @@ def leaf_count(config: Any) -> int:
     return per_tree * trees
 
 
+#: Structural branches of one tree, at most (the presets have a few hundred to 1300).
+TREE_STRUCTURE_MAX = 2000
+
+
+def branch_count(config: Any) -> int:
+    """Branches of a scene's ``[layout]`` (an upper estimate for trees), without building."""
+    c = config.layout
+    if c.kind in ("single", "twig"):
+        return 1
+    if c.kind == "canopy":
+        return 1 + 48 + -(-int(c.count) // (2 * int(c.pairs))) if c.branches is None else (
+            1 + int(c.branches) + -(-int(c.count) // (2 * int(c.pairs))))
+    from leafwind.motion._weber_penn import load_preset
+
+    p = load_preset(c.preset)
+    per_tree = int(c.count) if "count" in c.model_fields_set else p.leaves
+    trees = 1 if c.kind == "tree" else (
+        len(c.positions) if c.positions is not None else (c.trees or 5))
+    return trees * (TREE_STRUCTURE_MAX + -(-per_tree // (2 * p.pairs)))
+
+
 def _leaf_knobs(config: Any) -> tuple[str, ...]:
     """The key that sets the leaf count of this layout."""
     kind = config.layout.kind
@@ -118,7 +139,10 @@ def poses_estimate(scene: Any, *, duration: float | None = None,
     parts = [*_scene_parts(scene),
              Part(f"arrays of {n:,} leaves × {t:,} frames ({dtype})",
                   n * t * per_frame + n * POSES_BYTES_PER_LEAF
-                  + POSES_BLOCK_BYTES, knobs)]
+                  + POSES_BLOCK_BYTES, knobs),
+             Part(f"branch_world of up to {branch_count(scene.config):,} branches "
+                  f"× {t:,} frames", branch_count(scene.config) * t * 16
+                  * (4 if dtype == "float32" else 8), knobs)]
     return Estimate("poses", tuple(parts), leaves=n, frames=t, leaf_frames=n * t,
                     leaf_knobs=_leaf_knobs(scene.config))
 

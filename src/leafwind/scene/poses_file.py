@@ -11,6 +11,10 @@ local           (L, T, 4, 4)     T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR
 noise           (L, 3, T)        NX, NY, NR (|N| ≤ 1)
 angles          (L, T, 3)        θX, θY, θR (rad), eqs. (9), (10), (13)
 displacement    (L, T, 2)        SX, SY (m), eqs. (11), (12)
+branch_world    (B, T, 4, 4)     every branch's frame at its base in world space
+                                 (origin at the base, +Z along it); branch order as
+                                 ``branch_parent``: trees in order, each tree's
+                                 branches parents first, branch 0 the first trunk
 ==============  ===============  ==================================================
 
 and the parameters used: ``WX WY WR DX DY a`` (L,), ``beta_x period_x phase_x`` (and _y,
@@ -55,6 +59,9 @@ __all__ = ["POSES_ARRAYS", "poses_arrays", "write_poses"]
 
 POSES_ARRAYS = ("times", "world", "local", "noise", "angles", "displacement")
 
+#: Written beside them, in the same dtype: the branch frames (``Poses.branch``).
+BRANCH_ARRAY = "branch_world"
+
 
 #: Leaf-frames computed at once (a block of frames): bounds the working memory beside the
 #: arrays of the file, which are filled block by block.
@@ -75,6 +82,9 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
     per leaf-frame, 160 in float32) plus a bounded block; ``progress(done, total)`` is
     called after each block with the frames done.
 
+    ``branch_world`` (B, T, 4, 4) is :attr:`Poses.branch <leafwind.motion.Poses>`, in
+    ``dtype`` too.
+
     ``dtype="float32"`` stores the five motion arrays in float32: each value is the
     float64 one rounded to the nearest float32 (relative error ≤ 2⁻²⁴ ≈ 6e-8, docs/poses.md);
     ``times`` and the parameters stay as they are.
@@ -93,14 +103,19 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
         "angles": np.empty((n_l, t.size, 3), dt),
         "displacement": np.empty((n_l, t.size, 2), dt),
     }
+    n_b = len(scene.rig.branches)
+    bw_out = out[BRANCH_ARRAY] = np.zeros((n_b, t.size, 4, 4), dt)
+    bw_out[..., 3, 3] = 1.0
     step = max(1, BLOCK_LEAF_FRAMES // max(1, n_l))
     eng = scene.rig._engine()
     for lo in range(0, t.size, step):
         sl = slice(lo, min(t.size, lo + step))
         if eng.jit:  # straight into the file's arrays, no block copies
-            eng.poses_into(t[sl], frame0=lo, **{k: out[k] for k in POSES_ARRAYS[1:]})
+            bw = eng.poses_into(t[sl], frame0=lo, **{k: out[k] for k in POSES_ARRAYS[1:]})
+            bw_out[:, sl, :3, :] = bw.reshape(n_b, -1, 3, 4)
         else:
             p = scene.poses(t[sl])
+            bw_out[:, sl] = p.branch
             out["world"][:, sl] = p.world
             out["local"][:, sl] = p.local
             out["noise"][:, :, sl] = p.noise
