@@ -170,9 +170,10 @@ def test_cli_poses_bad_dtype_one_line(tmp_path, capsys):
 
 def test_poses_estimate_halves_the_arrays_in_float32():
     from leafwind._budget import POSES_BYTES_PER_LEAF_FRAME
-    from leafwind.scene.budget import poses_estimate
+    from leafwind.scene.budget import branch_count, poses_estimate
 
     sc = _scenes()["canopy"]
     e64, e32 = (poses_estimate(sc, duration=100.0, dtype=d) for d in ("float64", "float32"))
     n_t = 200 * 3000
-    assert e64.memory - e32.memory == n_t * POSES_BYTES_PER_LEAF_FRAME // 2
+    b_t = branch_count(sc.config) * 3000  # branch_world: 128 bytes a branch-frame in float64
+    assert e64.memory - e32.memory == n_t * POSES_BYTES_PER_LEAF_FRAME // 2 + b_t * 64

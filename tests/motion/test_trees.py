@@ -10,6 +10,9 @@ from leafwind.motion import TREE_PRESETS, Wind, build_rig, grove, tree
 from leafwind.motion._weber_penn import TrunkTube
 
 PRESETS = ("cornus-walteri", "branch", "columnar", "spreading")
+#: The two presets of the default suite; the larger two run with the slow tests.
+EACH = [p if p in ("cornus-walteri", "branch") else pytest.param(p, marks=pytest.mark.slow)
+        for p in PRESETS]
 FIELDS = ("parent", "branch_rest", "branch_length", "branch_thickness", "leaf_branch",
           "leaf_rest", "leaf_scale", "branch_top", "branch_stem")
 
@@ -49,7 +52,7 @@ def test_presets_are_the_files():
     assert set(PRESETS) == set(TREE_PRESETS)
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", EACH)
 def test_root_stands_still_and_every_leaf_stays_on_its_twig(preset):
     lay = tree(120, preset=preset, rng=4)
     rig = build_rig(lay, wind=Wind.preset("gale"), rng=4)
@@ -123,7 +126,7 @@ def test_main_branches_are_opposite_and_decussate():
     assert np.all((step > 60) & (step < 120))
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", EACH)
 def test_leaves_are_opposite_and_decussate_facing_up(preset):
     lay = tree(preset=preset, rng=3)
     twigs = np.unique(lay.leaf_branch)
@@ -150,7 +153,7 @@ def test_leaves_are_opposite_and_decussate_facing_up(preset):
     assert np.all(lay.leaf_rest[:, 1, 1] > 0.0)
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", EACH)
 def test_children_start_on_the_bark_and_point_away(preset):
     lay = tree(preset=preset, rng=5)
     lat = np.flatnonzero(_lateral(lay))
@@ -167,7 +170,7 @@ def test_children_start_on_the_bark_and_point_away(preset):
     assert np.all(np.einsum("nk,nk->n", lay.branch_rest[lat, :3, 2], outward) > 0.05)
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", EACH)
 def test_no_branch_enters_the_trunk(preset):
     lay = tree(preset=preset, rng=6)
     lev = _levels(lay)
