@@ -99,6 +99,11 @@ PLOT_BYTES = 64 * MiB
 # Input files (docs/limits.md, "## Input files").
 #: Largest outline file (``--outline``, ``leaf.outline``): CSV, JSON or SVG text.
 OUTLINE_MAX_BYTES = 8 * MiB
+#: Largest tree preset file (``layout.preset = "my-tree.toml"``, docs/trees.md).
+TREE_PRESET_MAX_BYTES = 1 * MiB
+#: Most structural branches (stem segments) one tree may grow: a preset whose bound
+#: (Σ levels curve_res · Π branches, forks included) is past it is refused before it grows.
+TREE_STRUCTURE_MAX = 20_000
 #: Most points an outline file may give (after SVG curves are flattened).
 OUTLINE_MAX_POINTS = 100_000
 #: Largest image file (``--image``, ``--texture``, ``leaf.photo``, ``leaf.texture``).

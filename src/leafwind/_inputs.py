@@ -33,6 +33,7 @@ from leafwind._budget import (
     PHOTO_WORKING_SIDE,
     TEXTURE_FILE_BYTES_PER_PIXEL,
     TEXTURE_MAX_SIDE,
+    TREE_PRESET_MAX_BYTES,
     MiB,
     Part,
     format_bytes,
@@ -51,6 +52,7 @@ _IMAGE_FORMATS = ("PNG", "JPEG", "TIFF", "WEBP", "BMP")
 _KINDS = {
     "outline": (OUTLINE_SUFFIXES, OUTLINE_MAX_BYTES, "outline file"),
     "image": (IMAGE_SUFFIXES, IMAGE_MAX_BYTES, "image"),
+    "tree": ((".toml",), TREE_PRESET_MAX_BYTES, "tree preset file"),
 }
 
 
@@ -77,8 +79,9 @@ def check_input_file(path: str | os.PathLike[str], kind: str, *, param: str = "p
     p = Path(path)
     shown = os.fspath(path)
     if p.suffix.lower() not in suffixes:
-        raise error(f"{what} {shown!r} must end in {', '.join(suffixes[:-1])} or "
-                    f"{suffixes[-1]}", param=param, value=shown)
+        ends = suffixes[0] if len(suffixes) == 1 else (
+            f"{', '.join(suffixes[:-1])} or {suffixes[-1]}")
+        raise error(f"{what} {shown!r} must end in {ends}", param=param, value=shown)
     try:
         st = os.stat(p)
     except FileNotFoundError:

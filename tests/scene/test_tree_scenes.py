@@ -73,3 +73,67 @@ def test_tree_examples_are_valid_scenes(name):
     kind = "tree" if name in ("branch", "tree") else "grove"
     assert sc.config.layout.kind == kind
     assert sc.layout.ground == 0.0
+
+
+MINE = """
+leaves = 40
+shape = "spherical"
+scale = 3.0
+[[level]]
+curve_res = 4
+[[level]]
+branches = 6
+length = 0.5
+curve_res = 3
+"""
+
+
+def _write(tmp_path, preset_text: str) -> Path:
+    (tmp_path / "mine.toml").write_text(preset_text)
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[layout]\nkind = "tree"\npreset = "mine.toml"\n')
+    return scene
+
+
+def test_a_preset_file_of_your_own(tmp_path):
+    sc = load_scene(_write(tmp_path, MINE))
+    sc.check()
+    assert sc.n_leaves == leaf_count(sc.config, sc) == 40
+    from leafwind.motion import tree
+
+    ref = tree(preset=tmp_path / "mine.toml", rng=0)
+    assert np.array_equal(sc.layout.branch_rest, ref.branch_rest)
+    # Same as a built-in written out: the cut branch's file gives the cut branch.
+    from importlib import resources
+
+    text = resources.files("leafwind").joinpath("data/trees/branch.toml").read_text()
+    (tmp_path / "copy.toml").write_text(text)
+    assert np.array_equal(tree(preset=tmp_path / "copy.toml").leaf_rest,
+                          tree(preset="branch").leaf_rest)
+
+
+@pytest.mark.parametrize("text, key", [
+    (MINE.replace("curve_res = 3", "curve_res = 0"), "layout.preset.level[1].curve_res"),
+    (MINE.replace("scale = 3.0", "scale = -1.0"), "layout.preset.scale"),
+    (MINE.replace('"spherical"', '"oval"'), "layout.preset.shape"),
+    (MINE.replace("leaves = 40", "leaves = 4.5"), "layout.preset.leaves"),
+    (MINE + "colour = 1\n", "layout.preset.level[1].colour"),
+    ("leaves = 3\n", "layout.preset.level"),
+    ("leaves = [", "layout.preset"),
+    (MINE.replace("branches = 6", "branches = 1000") + "[[level]]\nbranches = 1000\n"
+     "[[level]]\nbranches = 1000\n", "layout.preset"),
+])
+def test_bad_preset_files_name_the_key(tmp_path, text, key):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as e:
+        load_scene(path).check()
+    assert e.value.param == key, str(e.value)
+    assert str(path) in str(e.value)
+
+
+def test_a_missing_preset_file_is_named(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[layout]\nkind = "tree"\npreset = "nowhere.toml"\n')
+    with pytest.raises(ConfigError) as e:
+        load_scene(scene).check()
+    assert e.value.param == "layout.preset" and "no such file" in str(e.value)

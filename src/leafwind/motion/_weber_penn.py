@@ -20,11 +20,14 @@ pp. 119-128. Blender's Sapling add-on implements the same model.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from leafwind._budget import TREE_STRUCTURE_MAX
 
 UP = np.array([0.0, 1.0, 0.0])
 
@@ -189,6 +192,12 @@ class _Builder:
                     frame = self._fork(st, pos, frame, k, res, prev, err)
             z = (k - k0) * st.seg_len
             idx = len(self.length)
+            if idx >= TREE_STRUCTURE_MAX:
+                from leafwind.errors import MotionError
+
+                raise MotionError(param="preset", value=f"over {TREE_STRUCTURE_MAX:,} "
+                                  "structural branches", allowed="a tree of at most "
+                                  f"{TREE_STRUCTURE_MAX:,} (fewer branches per level)")
             self.base.append(pos.copy())
             self.frame.append(frame.copy())
             self.length.append(st.seg_len)
@@ -528,33 +537,143 @@ def preset_names() -> tuple[str, ...]:
                         if f.name.endswith(".toml")))
 
 
-def params_from_table(data: dict, *, source: str = "tree") -> TreeParams:
-    """A :class:`TreeParams` from a preset's TOML table (unknown keys are errors)."""
+#: Allowed values of a preset's keys: (low, high) for numbers (ints where the default is
+#: an int), the choices for strings. One table: params_from_table checks it, the docs list it.
+TREE_RANGES: dict[str, tuple] = {
+    "shape": SHAPES, "base_size": (0.0, 0.95), "scale": (0.01, 200.0), "scale_v": (0.0, 100.0),
+    "ratio": (1e-4, 0.5), "ratio_power": (0.0, 5.0), "flare": (0.0, 10.0),
+    "attraction_up": (-5.0, 5.0), "leaves": (1, 10_000_000), "pairs": (1, 100),
+    "twig_length": (1e-3, 10.0), "twig_length_v": (0.0, 0.9), "twig_thickness": (1e-4, 1.0),
+    "twig_down_angle": (0.0, 180.0), "twig_down_angle_v": (0.0, 180.0),
+    "twig_start": (0.0, 0.95), "twig_up": (0.0, 5.0), "leaf_scale": (0.01, 100.0),
+    "min_radius": (1e-5, 1.0), "elevation": (-90.0, 90.0), "azimuth": (-360.0, 360.0),
+}
+LEVEL_RANGES: dict[str, tuple] = {
+    "length": (1e-3, 10.0), "length_v": (0.0, 10.0), "taper": (0.0, 1.0),
+    "curve_res": (1, 64), "curve": (-360.0, 360.0), "curve_back": (-360.0, 360.0),
+    "curve_v": (0.0, 360.0), "seg_splits": (0.0, 2.0), "split_angle": (0.0, 180.0),
+    "split_angle_v": (0.0, 180.0), "down_angle": (0.0, 180.0),
+    "down_angle_v": (-180.0, 180.0), "rotate": (-360.0, 360.0), "rotate_v": (0.0, 360.0),
+    "branches": (0, 1000), "whorl": (1, 12),
+}
+#: Levels a preset may have (level 0 the trunk; the twigs grow on the last).
+MAX_LEVELS = 6
+
+
+def _checked(key: str, value: object, allowed: tuple, default: object, source: str) -> object:
+    from leafwind.errors import MotionError
+
+    if isinstance(allowed[0], str):
+        if value not in allowed:
+            raise MotionError(param=f"{source}{key}", value=value,
+                              allowed="one of " + ", ".join(map(repr, allowed)))
+        return value
+    whole = isinstance(default, int) and not isinstance(default, bool)
+    ok_type = isinstance(value, int) if whole else isinstance(value, int | float)
+    if not ok_type or isinstance(value, bool):
+        raise MotionError(param=f"{source}{key}", value=value,
+                          allowed="an integer" if whole else "a number")
+    lo, hi = allowed
+    if not (lo <= value <= hi):  # also refuses NaN
+        raise MotionError(param=f"{source}{key}", value=value, allowed=f"in [{lo:g}, {hi:g}]")
+    return value if whole else float(value)
+
+
+def params_from_table(data: dict, *, source: str = "preset.") -> TreeParams:
+    """A :class:`TreeParams` from a preset's TOML table, every key checked against
+    :data:`TREE_RANGES` and :data:`LEVEL_RANGES` (unknown keys are errors).
+
+    ``source`` prefixes the key in errors' ``param`` (``preset.level[1].taper``)."""
     from dataclasses import fields
 
     from leafwind.errors import MotionError
 
-    tree_keys = {f.name for f in fields(TreeParams)} - {"levels"}
-    level_keys = {f.name for f in fields(StemLevel)}
+    defaults = {f.name: f.default for f in fields(TreeParams)}
+    level_defaults = {f.name: f.default for f in fields(StemLevel)}
     data = dict(data)
     levels = data.pop("level", None)
-    if not isinstance(levels, list) or not levels:
-        raise MotionError(f"{source}: needs [[level]] tables (level 0 is the trunk)")
-    for k in data:
-        if k not in tree_keys:
-            raise MotionError(param=f"{source}.{k}",
-                              allowed="one of " + ", ".join(sorted(tree_keys)))
+    if not isinstance(levels, list) or not 1 <= len(levels) <= MAX_LEVELS or not all(
+            isinstance(lv, dict) for lv in levels):
+        raise MotionError(param=f"{source}level", allowed=f"1 to {MAX_LEVELS} [[level]] "
+                          "tables (level 0 is the trunk)")
+    out: dict[str, object] = {}
+    for k, v in data.items():
+        if k == "description":
+            if not isinstance(v, str):
+                raise MotionError(param=f"{source}{k}", value=v, allowed="a string")
+            out[k] = v
+        elif k == "base":
+            if not (isinstance(v, list) and len(v) == 3 and all(
+                    isinstance(x, int | float) and not isinstance(x, bool) and abs(x) <= 1e4
+                    for x in v)):
+                raise MotionError(param=f"{source}{k}", value=v,
+                                  allowed="3 numbers within ±10^4 m")
+            out[k] = tuple(float(x) for x in v)
+        elif k in TREE_RANGES:
+            out[k] = _checked(k, v, TREE_RANGES[k], defaults[k], source)
+        else:
+            allowed = sorted([*TREE_RANGES, "base", "description", "level"])
+            raise MotionError(param=f"{source}{k}", allowed="one of " + ", ".join(allowed))
+    stems = []
     for i, lv in enumerate(levels):
-        for k in lv:
-            if k not in level_keys:
-                raise MotionError(param=f"{source}.level[{i}].{k}",
-                                  allowed="one of " + ", ".join(sorted(level_keys)))
-    if "base" in data:
-        data["base"] = tuple(float(v) for v in data["base"])
-    if data.get("shape", "tend-flame") not in SHAPES:
-        raise MotionError(param=f"{source}.shape", value=data["shape"],
-                          allowed="one of " + ", ".join(SHAPES))
-    return TreeParams(levels=tuple(StemLevel(**lv) for lv in levels), **data)
+        one = {}
+        for k, v in lv.items():
+            if k not in LEVEL_RANGES:
+                raise MotionError(param=f"{source}level[{i}].{k}",
+                                  allowed="one of " + ", ".join(sorted(LEVEL_RANGES)))
+            one[k] = _checked(k, v, LEVEL_RANGES[k], level_defaults[k], f"{source}level[{i}].")
+        stems.append(StemLevel(**one))
+    params = TreeParams(levels=tuple(stems), **out)
+    bound = structure_bound(params)
+    if bound > TREE_STRUCTURE_MAX:
+        raise MotionError(param=source.rstrip("."), value=f"up to {bound:,} structural branches",
+                          allowed=f"at most {TREE_STRUCTURE_MAX:,} (fewer branches or "
+                          "curve_res per level)")
+    return params
+
+
+def structure_bound(p: TreeParams) -> int:
+    """An upper bound of the structural branches (segments) a preset grows: every level's
+    ``curve_res`` times the stems it can have (``branches`` of every level above, each
+    formula's factor at most 1), forks counted as ``(1 + seg_splits)`` more stems per
+    segment boundary."""
+    stems, total = 1.0, 0.0
+    for n, lv in enumerate(p.levels):
+        if n > 0:
+            stems *= lv.branches
+        forks = (1.0 + lv.seg_splits) ** max(0, lv.curve_res - 1)
+        stems *= forks
+        total += stems * lv.curve_res
+    return math.ceil(total)
+
+
+def load_preset_file(path: str | os.PathLike[str]) -> TreeParams:
+    """A preset of your own: a TOML file like those in ``leafwind/data/trees``."""
+    import tomllib
+
+    from leafwind._inputs import read_input_text
+    from leafwind.errors import MotionError
+
+    text = read_input_text(path, "tree", param="preset", error=MotionError)
+    shown = os.fspath(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MotionError(f"tree preset file {shown!r} is not valid TOML: {exc}",
+                          param="preset", value=shown) from None
+    return params_from_table(data)
+
+
+def resolve_preset(preset: str | os.PathLike[str]) -> TreeParams:
+    """A built-in preset by name, or a ``.toml`` preset file."""
+    from leafwind._validate import check_choice
+    from leafwind.errors import MotionError
+
+    if isinstance(preset, os.PathLike) or (isinstance(preset, str)
+                                           and preset.lower().endswith(".toml")):
+        return load_preset_file(preset)
+    check_choice("preset", preset, preset_names(), error=MotionError)
+    return load_preset(preset)
 
 
 def load_preset(name: str) -> TreeParams:
@@ -562,4 +681,4 @@ def load_preset(name: str) -> TreeParams:
     import tomllib
 
     text = _preset_dir().joinpath(f"{name}.toml").read_text("utf-8")
-    return params_from_table(tomllib.loads(text), source=f"trees/{name}.toml")
+    return params_from_table(tomllib.loads(text))

@@ -12,7 +12,9 @@ from a leaf's position, so neighbours do not vary in step.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -335,17 +337,17 @@ def _tree_presets() -> tuple[str, ...]:
 TREE_PRESETS = _tree_presets()
 
 
-def _check_preset(preset: str) -> str:
-    from leafwind._validate import check_choice
+def _check_preset(preset: Any) -> Any:
+    """The preset's parameters: a built-in name or a ``.toml`` file's (checked)."""
+    from leafwind.motion._weber_penn import resolve_preset
 
-    return check_choice("preset", preset, TREE_PRESETS, error=MotionError)
+    return resolve_preset(preset)
 
 
-def _tree_arrays(preset: str, n_leaves: int | None, g: np.random.Generator,
+def _tree_arrays(p: Any, n_leaves: int | None, g: np.random.Generator,
                  variation: float) -> dict[str, NDArray]:
-    from leafwind.motion._weber_penn import build, load_preset
+    from leafwind.motion._weber_penn import build
 
-    p = load_preset(preset)
     n = p.leaves if n_leaves is None else n_leaves
     return build(p, g, n, variation)
 
@@ -375,7 +377,8 @@ def _layout_of(parts: list[dict[str, NDArray]], offsets: NDArray) -> Layout:
                   branch_top=r1 / r0, branch_stem=cat["stem"].astype(np.intp), ground=0.0)
 
 
-def tree(n_leaves: int | None = None, *, preset: str = "cornus-walteri", rng: RngLike = 0,
+def tree(n_leaves: int | None = None, *, preset: str | os.PathLike[str] = "cornus-walteri",
+         rng: RngLike = 0,
          variation: float = 0.2, position: ArrayLike = (0.0, 0.0)) -> Layout:
     """A tree of Weber & Penn's model, standing on the ground (y = 0).
 
@@ -385,8 +388,9 @@ def tree(n_leaves: int | None = None, *, preset: str = "cornus-walteri", rng: Rn
         Leaves (None: the preset's). Only the twigs change with it (their number per
         stem, in proportion): the trunk and branches, and so the branches posed per frame,
         stay those of the preset and seed.
-    preset : str
-        One of :data:`TREE_PRESETS` (docs/trees.md).
+    preset : str or path-like
+        One of :data:`TREE_PRESETS` (docs/trees.md), or a ``.toml`` file written like
+        them (a preset of your own; every key checked).
     rng : int, Generator, SeedSequence or None
         Draws the whole tree (lengths, angles, curves) and the per-leaf variation.
     variation : float
@@ -405,13 +409,13 @@ def tree(n_leaves: int | None = None, *, preset: str = "cornus-walteri", rng: Rn
     ----------
     J. Weber and J. Penn, "Creation and rendering of realistic trees", SIGGRAPH 1995.
     """
-    preset = _check_preset(preset)
+    params = _check_preset(preset)
     if n_leaves is not None:
         n_leaves = check_int("n_leaves", n_leaves, lo=1, hi=10_000_000, error=MotionError)
     var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
     pos = _xz(position, "position")
     g = as_generator(rng)
-    return _layout_of([_tree_arrays(preset, n_leaves, g, var)],
+    return _layout_of([_tree_arrays(params, n_leaves, g, var)],
                       np.array([[pos[0], 0.0, pos[1]]]))
 
 
@@ -430,7 +434,8 @@ def _crown_radius(part: dict[str, NDArray]) -> float:
 
 
 def grove(trees: int | None = None, *, positions: ArrayLike | None = None,
-          preset: str = "cornus-walteri", n_leaves: int | None = None, rng: RngLike = 0,
+          preset: str | os.PathLike[str] = "cornus-walteri", n_leaves: int | None = None,
+          rng: RngLike = 0,
           variation: float = 0.2) -> Layout:
     """Several trees on the ground: ``trees`` placed at random, or at ``positions``.
 
@@ -444,8 +449,8 @@ def grove(trees: int | None = None, *, positions: ArrayLike | None = None,
         ``positions`` is not given.
     positions : array_like of shape (N, 2), optional
         ``(x, z)`` of each trunk, metres (instead of ``trees``).
-    preset : str
-        Every tree's preset (:data:`TREE_PRESETS`).
+    preset : str or path-like
+        Every tree's preset (:data:`TREE_PRESETS`, or a ``.toml`` preset file).
     n_leaves : int, optional
         Leaves of each tree (None: the preset's).
     rng : int, Generator, SeedSequence or None
@@ -458,7 +463,7 @@ def grove(trees: int | None = None, *, positions: ArrayLike | None = None,
         The trees in order, each tree's branches parents first: branch 0 is the first
         tree's trunk.
     """
-    preset = _check_preset(preset)
+    params = _check_preset(preset)
     if trees is not None and positions is not None:
         raise MotionError(param="positions", allowed="either trees or positions, not both")
     if positions is not None:
@@ -477,7 +482,7 @@ def grove(trees: int | None = None, *, positions: ArrayLike | None = None,
         n_leaves = check_int("n_leaves", n_leaves, lo=1, hi=10_000_000, error=MotionError)
     var = check_real("variation", variation, lo=0.0, hi=1.0, error=MotionError)
     seed = _seed_of(rng)
-    parts = [_tree_arrays(preset, n_leaves, np.random.default_rng(
+    parts = [_tree_arrays(params, n_leaves, np.random.default_rng(
         np.random.SeedSequence([seed, i])), var) for i in range(count)]
     if positions is None:
         radii = np.array([_crown_radius(p) for p in parts])

@@ -48,8 +48,30 @@ __all__ = ["check_glb_size", "export_estimate", "frame_count", "leaf_count", "po
 TIME_KNOBS = ("duration", "fps")
 
 
-def leaf_count(config: Any) -> int:
-    """Leaves of a scene's ``[layout]``, without building it."""
+def _preset(config: Any, scene: Any) -> Any:
+    from pathlib import Path
+
+    from leafwind.errors import LeafwindError
+    from leafwind.motion._weber_penn import resolve_preset
+    from leafwind.scene.config import scene_error
+
+    name = config.layout.preset
+    try:
+        if name.lower().endswith(".toml"):
+            return resolve_preset(Path(scene.base_dir if scene is not None else ".") / name)
+        return resolve_preset(name)
+    except LeafwindError as exc:  # as Scene.layout reports it
+        key = "layout." + (exc.param or "preset")
+        source = None if scene is None else scene.source
+        if exc.message is not None:
+            raise scene_error(key, exc.message, source) from None
+        fields = {"allowed": exc.allowed, **({"value": exc.value} if exc.has_value else {})}
+        raise scene_error(key, source=source, **fields) from None
+
+
+def leaf_count(config: Any, scene: Any = None) -> int:
+    """Leaves of a scene's ``[layout]``, without building it (a tree preset's file is read,
+    relative to ``scene.base_dir``)."""
     c = config.layout
     if c.kind == "single":
         return 1
@@ -58,20 +80,15 @@ def leaf_count(config: Any) -> int:
     if c.kind == "canopy":
         return int(c.count)
     # A tree: count (per tree) when given, else the preset's leaves (a number in its file).
-    from leafwind.motion._weber_penn import load_preset
-
-    per_tree = int(c.count) if "count" in c.model_fields_set else load_preset(c.preset).leaves
+    per_tree = int(c.count) if "count" in c.model_fields_set else _preset(config,
+                                                                          scene).leaves
     if c.kind == "tree":
         return per_tree
     trees = len(c.positions) if c.positions is not None else (c.trees or 5)
     return per_tree * trees
 
 
-#: Structural branches of one tree, at most (the presets have a few hundred to 1300).
-TREE_STRUCTURE_MAX = 2000
-
-
-def branch_count(config: Any) -> int:
+def branch_count(config: Any, scene: Any = None) -> int:
     """Branches of a scene's ``[layout]`` (an upper estimate for trees), without building."""
     c = config.layout
     if c.kind in ("single", "twig"):
@@ -79,13 +96,13 @@ def branch_count(config: Any) -> int:
     if c.kind == "canopy":
         return 1 + 48 + -(-int(c.count) // (2 * int(c.pairs))) if c.branches is None else (
             1 + int(c.branches) + -(-int(c.count) // (2 * int(c.pairs))))
-    from leafwind.motion._weber_penn import load_preset
-
-    p = load_preset(c.preset)
+    p = _preset(config, scene)
     per_tree = int(c.count) if "count" in c.model_fields_set else p.leaves
     trees = 1 if c.kind == "tree" else (
         len(c.positions) if c.positions is not None else (c.trees or 5))
-    return trees * (TREE_STRUCTURE_MAX + -(-per_tree // (2 * p.pairs)))
+    from leafwind.motion._weber_penn import structure_bound
+
+    return trees * (structure_bound(p) + -(-per_tree // (2 * p.pairs)))
 
 
 def _leaf_knobs(config: Any) -> tuple[str, ...]:
@@ -111,7 +128,7 @@ def _image_parts(scene: Any) -> list[Part]:
 
 
 def _scene_parts(scene: Any) -> list[Part]:
-    n = leaf_count(scene.config)
+    n = leaf_count(scene.config, scene)
     return [Part(f"scene of {n:,} leaves", n * RIG_BYTES_PER_LEAF, _leaf_knobs(scene.config)),
             *_image_parts(scene)]
 
@@ -125,7 +142,7 @@ def _times(scene: Any, duration: float | None, fps: float | None) -> tuple[float
 def scene_estimate(scene: Any) -> Estimate:
     """Building the scene: the rig (layout, motion, noise drives) and the leaf's images."""
     return Estimate("building the scene", tuple(_scene_parts(scene)),
-                    leaves=leaf_count(scene.config), leaf_knobs=_leaf_knobs(scene.config))
+                    leaves=leaf_count(scene.config, scene), leaf_knobs=_leaf_knobs(scene.config))
 
 
 def poses_estimate(scene: Any, *, duration: float | None = None,
@@ -133,15 +150,15 @@ def poses_estimate(scene: Any, *, duration: float | None = None,
     """``leafwind poses``: the scene, and the file's arrays for every leaf-frame
     (``dtype="float32"``: the motion arrays at half the bytes)."""
     d, f = _times(scene, duration, fps)
-    n, t = leaf_count(scene.config), frame_count(d, f)
+    n, t = leaf_count(scene.config, scene), frame_count(d, f)
     knobs = (*_leaf_knobs(scene.config), *TIME_KNOBS)
     per_frame = POSES_BYTES_PER_LEAF_FRAME // (2 if dtype == "float32" else 1)
     parts = [*_scene_parts(scene),
              Part(f"arrays of {n:,} leaves × {t:,} frames ({dtype})",
                   n * t * per_frame + n * POSES_BYTES_PER_LEAF
                   + POSES_BLOCK_BYTES, knobs),
-             Part(f"branch_world of up to {branch_count(scene.config):,} branches "
-                  f"× {t:,} frames", branch_count(scene.config) * t * 16
+             Part(f"branch_world of up to {branch_count(scene.config, scene):,} branches "
+                  f"× {t:,} frames", branch_count(scene.config, scene) * t * 16
                   * (4 if dtype == "float32" else 8), knobs)]
     return Estimate("poses", tuple(parts), leaves=n, frames=t, leaf_frames=n * t,
                     leaf_knobs=_leaf_knobs(scene.config))
@@ -153,7 +170,7 @@ def export_estimate(scene: Any, *, duration: float | None = None, fps: float | N
     instancer's arrays), every leaf-key (``round(duration · fps) + 1`` keys), the leaf
     texture."""
     d, f = _times(scene, duration, fps)
-    n, k = leaf_count(scene.config), frame_count(d, f) + 1
+    n, k = leaf_count(scene.config, scene), frame_count(d, f) + 1
     knobs = (*_leaf_knobs(scene.config), *TIME_KNOBS)
     res = int(texture_resolution)
     usd = fmt == "usd"
@@ -190,7 +207,7 @@ def render_estimate(scene: Any, *, duration: float | None = None, fps: float | N
     their way to the encoder), the shadow map; a GIF's frames held by ffmpeg."""
     c = scene.config
     d, f = _times(scene, duration, fps)
-    n, t = leaf_count(c), frame_count(d, f)
+    n, t = leaf_count(c, scene), frame_count(d, f)
     w, h = size or (int(c.output.width), int(c.output.height))
     ms = max(1, int(samples))
     parts = [*_scene_parts(scene),

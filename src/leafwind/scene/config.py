@@ -124,9 +124,10 @@ class LeafConfig(_Model):
 def _tree_preset(value: str) -> str:
     from leafwind.motion.layouts import TREE_PRESETS
 
-    if value not in TREE_PRESETS:
-        raise ValueError("one of " + ", ".join(map(repr, TREE_PRESETS)))
-    return value
+    if value not in TREE_PRESETS and not value.lower().endswith(".toml"):
+        raise ValueError("one of " + ", ".join(map(repr, TREE_PRESETS))
+                         + " or a .toml preset file")
+    return _file_name(value)
 
 
 def _positions(value: Any) -> Any:
@@ -136,7 +137,8 @@ def _positions(value: Any) -> Any:
     return value
 
 
-#: A tree preset's name (a file of ``leafwind/data/trees``).
+#: A tree preset: a built-in's name (a file of ``leafwind/data/trees``), or a ``.toml``
+#: preset file of your own (relative to the scene file's folder).
 TreePreset = Annotated[Str, AfterValidator(_tree_preset)]
 Positions = Annotated[list[tuple[Annotated[Float, Field(ge=-1e4, le=1e4)],
                                  Annotated[Float, Field(ge=-1e4, le=1e4)]]],

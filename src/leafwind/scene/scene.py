@@ -194,10 +194,18 @@ class Scene:
                 return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs,
                               variation=c.variation, branches=c.branches)
             count = c.count if "count" in c.model_fields_set else None
+            preset = self.tree_preset
             if c.kind == "tree":
-                return tree(count, preset=c.preset, rng=seed, variation=c.variation)
-            return grove(c.trees, positions=c.positions, preset=c.preset, n_leaves=count,
+                return tree(count, preset=preset, rng=seed, variation=c.variation)
+            return grove(c.trees, positions=c.positions, preset=preset, n_leaves=count,
                          rng=seed, variation=c.variation)
+
+    @property
+    def tree_preset(self) -> str | Path:
+        """``layout.preset``: a built-in's name, or a preset file's path (relative to the
+        scene file's folder)."""
+        name = self.config.layout.preset
+        return self.base_dir / name if name.lower().endswith(".toml") else name
 
     @cached_property
     def rig(self) -> Rig:
