@@ -78,10 +78,9 @@ def leaf_count(config: Any, scene: Any = None) -> int:
     if c.kind == "twig":
         return 2 * int(c.pairs)
     if c.kind == "canopy":
-        return int(c.count)
+        return 1 if c.count is None else int(c.count)
     # A tree: count (per tree) when given, else the preset's leaves (a number in its file).
-    per_tree = int(c.count) if "count" in c.model_fields_set else _preset(config,
-                                                                          scene).leaves
+    per_tree = int(c.count) if c.count is not None else _preset(config, scene).leaves
     if c.kind == "tree":
         return per_tree
     trees = len(c.positions) if c.positions is not None else (c.trees or 5)
@@ -94,10 +93,10 @@ def branch_count(config: Any, scene: Any = None) -> int:
     if c.kind in ("single", "twig"):
         return 1
     if c.kind == "canopy":
-        return 1 + 48 + -(-int(c.count) // (2 * int(c.pairs))) if c.branches is None else (
-            1 + int(c.branches) + -(-int(c.count) // (2 * int(c.pairs))))
+        twigs = -(-(1 if c.count is None else int(c.count)) // (2 * int(c.pairs)))
+        return 1 + (48 if c.branches is None else int(c.branches)) + twigs
     p = _preset(config, scene)
-    per_tree = int(c.count) if "count" in c.model_fields_set else p.leaves
+    per_tree = int(c.count) if c.count is not None else p.leaves
     trees = 1 if c.kind == "tree" else (
         len(c.positions) if c.positions is not None else (c.trees or 5))
     from leafwind.motion._weber_penn import structure_bound

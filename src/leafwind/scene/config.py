@@ -150,7 +150,8 @@ class LayoutConfig(_Model):
     preset (docs/trees.md); ``count`` there is the leaves of each tree, when given."""
 
     kind: Literal["single", "twig", "canopy", "tree", "grove"] = "single"
-    count: Int = Field(default=1, ge=1, le=10_000_000)
+    #: Leaves: a canopy's (unset: 1), each tree's (unset: the preset's).
+    count: Int | None = Field(default=None, ge=1, le=10_000_000)
     preset: TreePreset = "cornus-walteri"
     trees: Int | None = Field(default=None, ge=1, le=1000)
     positions: Positions | None = None

@@ -191,9 +191,10 @@ class Scene:
                 return twig(pairs=c.pairs, length=c.twig_length, thickness=c.twig_thickness,
                             variation=c.variation, rng=seed)
             if c.kind == "canopy":
-                return canopy(c.count, rng=seed, height=c.height, pairs=c.pairs,
+                return canopy(1 if c.count is None else c.count, rng=seed, height=c.height,
+                              pairs=c.pairs,
                               variation=c.variation, branches=c.branches)
-            count = c.count if "count" in c.model_fields_set else None
+            count = c.count
             preset = self.tree_preset
             if c.kind == "tree":
                 return tree(count, preset=preset, rng=seed, variation=c.variation)

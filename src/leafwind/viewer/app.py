@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from leafwind.errors import LeafwindError, RenderError
+from leafwind.motion.layouts import LAYOUTS
 from leafwind.viewer.state import PARAMS, Clock, Probe, SceneWorker, effective, with_value
 
 __all__ = ["HELP", "Action", "ViewerCore", "check_actions", "check_video_path", "parse_action",
@@ -48,7 +49,7 @@ HELP: tuple[tuple[str, str], ...] = (
     ("Esc Q", "quit"),
 )
 
-_LAYOUTS = ("single", "twig", "canopy")
+_LAYOUTS = LAYOUTS  # the one list of layouts
 _MISSING = object()
 _FADE_SECONDS = 0.4
 _WINDOW_PNG = "leafwind-view-window.png"

@@ -52,7 +52,7 @@ PARAMS: tuple[Param, ...] = (
     Param("motion.dx", "DX (m)", 0.0, 0.05, "%.4f"),
     Param("motion.dy", "DY (m)", 0.0, 0.05, "%.4f"),
     Param("motion.a", "a (helix)", -2.0, 2.0, "%.2f"),
-    Param("layout.count", "leaves (canopy)", 1, 20000, "%d", integer=True),
+    Param("layout.count", "leaves (canopy, each tree)", 1, 20000, "%d", integer=True),
     Param("layout.pairs", "pairs per twig", 1, 10, "%d", integer=True),
     Param("seed", "scene seed", 0, 1000, "%d", integer=True),
 )
@@ -133,6 +133,13 @@ def effective(cfg: SceneConfig, path: str) -> float:
     if path == "wind.azimuth":
         d = cfg.wind.direction
         return math.degrees(math.atan2(d[2], d[0]))
+    if path == "layout.count" and cfg.layout.count is None:
+        from leafwind.scene.budget import leaf_count
+
+        c = cfg.layout
+        trees = 1 if c.kind != "grove" else (
+            len(c.positions) if c.positions is not None else (c.trees or 5))
+        return leaf_count(cfg) // trees  # a canopy's 1, a tree's preset leaves
     keys = path.split(".")
     node: Any = cfg
     for k in keys:
