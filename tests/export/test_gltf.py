@@ -312,3 +312,18 @@ def test_own_json_writer_matches_pygltflib():
     p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=1e-3)
     doc, _, _, _ = p._finish(embed=True, stem="")
     assert _plain(doc) == json.loads(doc.gltf_to_json())
+
+
+def test_bark_tubes_taper_as_the_trees_branches(exported, read_gltf):
+    from leafwind.export._bake import bark_tapers
+
+    sc, path = exported["branch"]
+    f = read_gltf(path)
+    tapers = bark_tapers(sc)
+    assert np.all(np.abs(tapers - sc.layout.top_ratio) <= 0.025 + 1e-12)
+    for b in range(len(sc.rig.branches)):
+        mesh = f.doc.meshes[f.doc.nodes[f.node_index(f"branch_{b}_mesh")].mesh]
+        pos = f.accessor(mesh.primitives[0].attributes.POSITION)
+        ring = np.hypot(pos[:, 0], pos[:, 1])
+        top, base = ring[pos[:, 2] > 0.5].max(), ring[pos[:, 2] < 0.5].max()
+        assert top / base == pytest.approx(tapers[b], rel=1e-6)
