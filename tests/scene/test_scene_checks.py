@@ -29,11 +29,12 @@ def test_default_file_leaves_the_camera_to_the_layout():
     assert "\n[camera]" not in text and "# [camera]" in text
     assert "framed automatically on the scene's bounds" in " ".join(
         line.lstrip("# ") for line in text.splitlines())
-    # The single layout, camera unset: today's face-on view, counted as set for the renderer.
+    # The single layout, camera unset: the leaf against the sky, counted as set for the
+    # renderer.
     single = load_scene_config(text="")
     assert single.camera == SINGLE_LEAF_CAMERA
-    assert single.camera.position == (0.13, 0.22, 0.20)
-    assert single.camera.target == (0.11, 0.03, 0.0)
+    assert single.camera.position == (0.21, 0.015, 0.19)
+    assert single.camera.target == (0.13, 0.035, 0.0)
     assert "camera" in single.model_fields_set
     assert "camera" in Scene.default().config.model_fields_set
     # The default file with kind = "canopy": no camera, so the renderer frames the tree.
@@ -64,13 +65,14 @@ def test_renderer_camera_per_layout():
     def camera(scene):
         r = Renderer.__new__(Renderer)
         r.size = (320, 180)
-        from leafwind.render.renderer import scene_bounds
+        from leafwind.render.renderer import Look, scene_bounds
 
+        r.look = Look()
         r.bounds = scene_bounds(scene)
         return r._scene_camera(scene)
 
     cam = camera(Scene.default())
-    assert cam.eye == (0.13, 0.22, 0.20) and cam.target == (0.11, 0.03, 0.0)
+    assert cam.eye == (0.21, 0.015, 0.19) and cam.target == (0.13, 0.035, 0.0)
     canopy = Scene(SceneConfig.model_validate({"layout": {"kind": "canopy", "count": 50}}))
     assert np.linalg.norm(np.subtract(camera(canopy).eye, camera(canopy).target)) > 3
 

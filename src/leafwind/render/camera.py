@@ -104,7 +104,8 @@ class Camera:
 
 
 def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0,
-                 azimuth: float = 25.0, elevation: float = 22.0, margin: float = 1.1) -> Camera:
+                 azimuth: float = 25.0, elevation: float = -6.0, margin: float = 1.1,
+                 floor: float | None = None) -> Camera:
     """A camera that sees the box ``bounds`` ``[[min], [max]]`` whole, and fills the frame.
 
     It looks at the box's centre from ``azimuth`` degrees around +Y (0 = from +Z) and
@@ -112,6 +113,12 @@ def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0
     of the box (grown by ``margin`` about its centre) fall inside both the vertical
     (``fov``) and the horizontal field of view. A bounding sphere would leave a thin twig
     or a flat canopy small in the frame.
+
+    The default elevation, a little below the centre, looks up by 6 degrees: the horizon
+    falls in the lower third of a 35-degree view and the sky shows behind the subject, as
+    a person standing under a tree sees it. With ``floor`` (the ground's height), an eye
+    that would be below ``floor`` plus a twentieth of the box's height is raised (the
+    elevation increased) until it is not.
     """
     b = np.asarray(bounds, dtype=np.float64)
     if b.shape != (2, 3) or not np.all(np.isfinite(b)):
@@ -121,22 +128,34 @@ def frame_bounds(bounds: ArrayLike, *, aspect: float = 16 / 9, fov: float = 35.0
     radius = float(np.linalg.norm(half_size))
     tan_v = math.tan(math.radians(fov) / 2)
     tan_h = tan_v * aspect
-    az, el = math.radians(azimuth), math.radians(elevation)
-    d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
-    right = np.cross((0.0, 1.0, 0.0), d)
-    right /= np.linalg.norm(right)
-    up = np.cross(d, right)
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     corners = signs * half_size  # relative to the centre
-    depth = corners @ d  # towards the eye
-    # A corner at lateral offset x and depth z (towards the eye) is in view when
-    # |x| <= (dist - z) tan(half angle): the least such dist over corners and both axes.
-    dist = float(np.max(np.maximum(np.abs(corners @ right) / tan_h,
-                                   np.abs(corners @ up) / tan_v) + depth))
-    dist = max(dist, 1e-3)
-    eye = centre + dist * d
-    return Camera(eye=tuple(eye), target=tuple(centre), fov=fov,
-                  near=max(dist - 4 * radius, dist * 0.02), far=dist + 400 * radius)
+
+    def place(el_deg: float) -> NDArray:
+        az, el = math.radians(azimuth), math.radians(el_deg)
+        d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+        right = np.cross((0.0, 1.0, 0.0), d)
+        right /= np.linalg.norm(right)
+        up = np.cross(d, right)
+        depth = corners @ d  # towards the eye
+        # A corner at lateral offset x and depth z (towards the eye) is in view when
+        # |x| <= (dist - z) tan(half angle): the least such dist over corners and both axes.
+        dist = float(np.max(np.maximum(np.abs(corners @ right) / tan_h,
+                                       np.abs(corners @ up) / tan_v) + depth))
+        return centre + max(dist, 1e-3) * d
+
+    eye = place(elevation)
+    if floor is not None:
+        lowest = float(floor) + 0.05 * (b[1, 1] - b[0, 1])
+        lo, hi = float(elevation), 89.0
+        if eye[1] < lowest and place(hi)[1] >= lowest:
+            for _ in range(40):  # bisection: the lowest elevation whose eye clears it
+                mid = (lo + hi) / 2
+                lo, hi = (mid, hi) if place(mid)[1] < lowest else (lo, mid)
+            eye = place(hi)
+    dist = float(np.linalg.norm(eye - centre))
+    return Camera(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in centre),
+                  fov=fov, near=max(dist - 4 * radius, dist * 0.02), far=dist + 400 * radius)
 
 
 # ----------------------------------------------------------------- orbit controls

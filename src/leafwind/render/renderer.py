@@ -24,14 +24,31 @@ from leafwind.render.camera import Camera, frame_bounds, mat_look_at, mat_ortho
 from leafwind.render.context import create_context, renderer_name
 from leafwind.scene.limits import check_frame_size
 
-__all__ = ["MOTIONS", "Look", "Renderer", "scene_bounds"]
+__all__ = ["LOD_LEVELS", "MOTIONS", "STYLES", "Look", "Renderer", "scene_bounds"]
 
 MOTIONS = ("gpu", "cpu")
+#: The leaves' levels of detail, nearest first (:attr:`Renderer.lod_levels` indexes it).
+LOD_LEVELS = ("full", "mid", "card")
+
+
+#: Shading styles of :class:`Look`: the filmic look, and the look before it.
+STYLES = ("filmic", "classic")
 
 
 @dataclass(frozen=True)
 class Look:
-    """The default look: a soft summer afternoon. Colours are linear RGB."""
+    """How a frame looks: a clear summer afternoon. Colours are linear RGB.
+
+    The ``"filmic"`` style (docs/rendering.md): a sky whose gradient pales toward the
+    horizon and brightens around the sun's disc; sun plus hemispherical sky light and the
+    ground's bounce on every surface, so shadows are dark but not black; sunlight through
+    the leaves; a grass-and-soil ground with detail in metres; aerial perspective over the
+    distance in metres; ACES filmic tone mapping at ``exposure``, then the exact sRGB
+    encoding. ``"classic"`` (:meth:`classic`) is the shading before it, kept to compare:
+    a fixed ambient of the mean sky colour, ground of two octaves of value noise at the
+    scene's scale, fog from ``fog`` scene sizes, a ``c / (1 + 0.15 c)`` shoulder and a
+    2.2 power for sRGB.
+    """
 
     sun_direction: tuple[float, float, float] = (-0.45, 0.80, 0.55)   # towards the sun
     sun_color: tuple[float, float, float] = (1.55, 1.42, 1.20)
@@ -42,12 +59,38 @@ class Look:
     bark_color: tuple[float, float, float] = (0.17, 0.12, 0.085)
     ground: bool = True
     ground_drop: float = 1.2      # ground below the scene's lowest point, × scene size
-    fog: float = 6.0              # fog starts at this many scene sizes from the eye
+    fog: float = 6.0              # classic: fog starts at this many scene sizes from the eye
     fold: float = 0.12            # lamina fold about the midrib, rad
     #: Tangent of the sun's apparent radius, sky glare included, for shadows whose penumbra
     #: widens with the distance from the occluder (PCSS); 0: a fixed-width soft edge.
     shadow_softness: float = 0.03
     curl: float = 0.25            # lamina curl along the midrib, rad
+    style: str = "filmic"         # one of STYLES
+    exposure: float = 1.0         # filmic: scale of the linear colour before tone mapping
+    #: Filmic: the sky light's strength, × the cosine-weighted mean of the sky's radiance
+    #: (what a clear sky gives a level surface; more stands for light scattered around).
+    sky_light: float = 1.45
+    fog_density: float = 0.003    # filmic: aerial perspective's extinction, per metre
+    #: Filmic: sunlight through the lamina, × its albedo (yellow-green: more red and
+    #: green than a leaf reflects, little blue).
+    leaf_transmission: tuple[float, float, float] = (1.1, 1.35, 0.30)
+    sun_size: float = 0.6         # filmic: the sun disc's apparent radius, degrees
+
+    def __post_init__(self) -> None:
+        if self.style not in STYLES:
+            raise RenderError(param="look.style", value=self.style,
+                              allowed="one of " + ", ".join(map(repr, STYLES)))
+        for name in ("exposure", "sky_light", "fog_density", "sun_size"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0) or (name == "exposure" and v == 0):
+                raise RenderError(param=f"look.{name}", value=getattr(self, name),
+                                  allowed="a finite number > 0" if name == "exposure"
+                                  else "a finite number >= 0")
+
+    @classmethod
+    def classic(cls, **changes: Any) -> Look:
+        """The look before the filmic one (see the class docstring), e.g. to compare."""
+        return cls(style="classic", **changes)
 
 
 #: Renderer strings of Mesa's software rasterisers.
@@ -109,7 +152,8 @@ class _Mesh:
 class _Stats:
     triangles: int = 0
     full_leaves: int = 0
-    lod_leaves: int = 0
+    lod_leaves: int = 0      # cards
+    mid_leaves: int = 0
     extra: dict = field(default_factory=dict)
 
 
@@ -164,8 +208,15 @@ class Renderer:
     detail : int
         Lamina grid refinement of the full-detail mesh (``lamina_mesh(detail=...)``).
     lod_pixels : float
-        Leaves whose lamina spans fewer pixels than this at rest use the cheap lamina (a
-        4-triangle card, no petiole); 0 disables the level of detail.
+        Leaves whose lamina spans fewer pixels than this at rest (its length over its
+        distance from the eye, times the focal length in pixels) use the card: a
+        4-triangle lamina, no petiole. 0: no cards.
+    mid_pixels : float
+        Leaves spanning at least ``lod_pixels`` but fewer than this use the middle level:
+        a lamina of at most 16 triangles (``lamina_mesh(max_triangles=16)``, the same
+        fold, curl and texture frame) on a 3-sided petiole (6 triangles); from this size
+        up, the full lamina (``detail``) on an 8-sided petiole. 0: no middle level. A
+        single leaf is always drawn in full. :attr:`lod_levels` says which leaf got which.
     camera : Camera, optional
         Default: the scene's camera, or one framed on the scene's bounds.
     ctx : moderngl.Context, optional
@@ -174,8 +225,9 @@ class Renderer:
 
     def __init__(self, scene: Any, *, size: tuple[int, int] = (1280, 720), samples: int = 4,
                  motion: str = "gpu", shadows: bool = True, shadow_size: int = 2048,
-                 detail: int = 6, lod_pixels: float = 14.0, camera: Camera | None = None,
-                 look: Look | None = None, ctx: Any = None) -> None:
+                 detail: int = 6, lod_pixels: float = 14.0, mid_pixels: float = 48.0,
+                 camera: Camera | None = None, look: Look | None = None,
+                 ctx: Any = None) -> None:
         import moderngl
 
         if motion not in MOTIONS:
@@ -204,7 +256,7 @@ class Renderer:
         #: Why GPU motion was asked for but not used (None when it was, or was not asked).
         self.motion_fallback: str | None = None
         self._choose_motion()
-        self._lod_pixels = float(lod_pixels)
+        self._lod_pixels = (float(lod_pixels), float(mid_pixels))
         # --- targets
         self._make_targets(w, h)
         self._shadow_tex = ctx.depth_texture((shadow_size, shadow_size))
@@ -223,22 +275,36 @@ class Renderer:
         lam = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
                           detail=detail, fold=self.look.fold, curl=self.look.curl,
                           sides="upper", frame=frame)
+        mid = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
+                          max_triangles=16, fold=self.look.fold, curl=self.look.curl,
+                          sides="upper", frame=frame)
         lod = lamina_mesh(self.spec.outline, petiole_length=self.spec.petiole_length,
                           max_triangles=4, sides="upper", frame=frame)
         pet = petiole_mesh(self.spec.petiole_base_radius, self.spec.petiole_top_radius,
                            self.spec.petiole_length, 8, 1)
+        mid_pet = petiole_mesh(self.spec.petiole_base_radius, self.spec.petiole_top_radius,
+                               self.spec.petiole_length, 3, 1)
         tube = petiole_mesh(1.0, 1.0, 1.0, 10, 1)
         self._meshes = {k: self._upload(m) for k, m in
-                        (("lamina", lam), ("lod", lod), ("petiole", pet), ("tube", tube))}
+                        (("lamina", lam), ("mid", mid), ("lod", lod), ("petiole", pet),
+                         ("mid_petiole", mid_pet), ("tube", tube))}
         self._texture, self._texture_lower = self._leaf_textures()
+        self._ground_tex = None
+        if self.look.style == "filmic":
+            from leafwind.render.ground import ground_texture
+
+            self._ground_tex = self._gl_texture(ground_texture(512, rng=0), repeat=True)
+            # Anisotropic filtering of a full-screen layer costs llvmpipe seconds a frame.
+            software = any(n in renderer_name(ctx).lower() for n in _SOFTWARE)
+            self._ground_tex.anisotropy = 1.0 if software else 8.0
         # --- LOD split (static: the camera does not move during a render)
-        self._lod_split(float(lod_pixels))
+        self._lod_split(*self._lod_pixels)
         # --- programs
         self._progs: dict[tuple[str, bool], Any] = {
             ("static", shadow): self._program(shadow) for shadow in (False, True)}
         self._pose_progs: dict[str, Any] = {}
-        self._sky = ctx.program(vertex_shader=S.defines() + S.SKY_VERTEX,
-                                fragment_shader=S.defines() + S.SKY_FRAGMENT)
+        self._sky = ctx.program(vertex_shader=self._defines() + S.SKY_VERTEX,
+                                fragment_shader=self._defines() + S.SKY_FRAGMENT)
         self._sky_vao = ctx.vertex_array(self._sky, [])
         #: Weight of the previous noise tables (the viewer's cross-fade, see update_scene).
         self.prev_weight = 0.0
@@ -257,7 +323,7 @@ class Renderer:
             return Camera(eye=tuple(cam.position), target=tuple(cam.target), up=tuple(cam.up),
                           fov=float(cam.fov), near=max(1e-3, 0.05 * min(dist, span)),
                           far=max(100.0, 200 * span))
-        return frame_bounds(self.bounds, aspect=aspect)
+        return frame_bounds(self.bounds, aspect=aspect, floor=self.ground_y)
 
     def _gpu_unsupported(self) -> str | None:
         """Why the pose pass cannot pose this rig (None: it can)."""
@@ -324,13 +390,17 @@ class Renderer:
         lower = self.scene.leaf_texture("lower", resolution=512)
         return self._gl_texture(upper), None if lower is None else self._gl_texture(lower)
 
-    def _gl_texture(self, img: NDArray) -> Any:
+    def _gl_texture(self, img: NDArray, *, repeat: bool = False) -> Any:
         tex = self.ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
         tex.build_mipmaps()
         tex.filter = (self._mgl().LINEAR_MIPMAP_LINEAR, self._mgl().LINEAR)
         tex.anisotropy = self.anisotropy
-        tex.repeat_x = tex.repeat_y = False
+        tex.repeat_x = tex.repeat_y = repeat
         return tex
+
+    def _defines(self, *names: str) -> str:
+        """``S.defines`` with the look's style (``CLASSIC`` for the classic look)."""
+        return S.defines(*names, *(["CLASSIC"] if self.look.style == "classic" else []))
 
     @staticmethod
     def _mgl() -> Any:
@@ -338,23 +408,44 @@ class Renderer:
 
         return moderngl
 
-    def _lod_split(self, threshold: float) -> None:
+    def _lod_split(self, card: float, mid: float) -> None:
+        """Each leaf's level of detail from its lamina's projected size at rest (pixels):
+        below ``card`` the card, below ``mid`` the middle level, else full."""
         n = self.n_leaves
-        full = np.ones(n, dtype=bool)
-        if n > 1 and threshold > 0:
-            pos = self.scene.layout.leaf_rest[:, :3, 3]
-            dist = np.maximum(self.camera.distance(pos), 1e-6)
-            focal = self.size[1] / (2 * math.tan(math.radians(self.camera.fov) / 2))
-            px = focal * self.spec.lamina_length * self.leaf_scale / dist
-            full = px >= threshold
-        self._full_idx = np.flatnonzero(full)
-        self._lod_idx = np.flatnonzero(~full)
-        self.stats.full_leaves = int(full.sum())
-        self.stats.lod_leaves = int(n - full.sum())
+        pos = self.scene.layout.leaf_rest[:, :3, 3]
+        dist = np.maximum(self.camera.distance(pos), 1e-6)
+        focal = self.size[1] / (2 * math.tan(math.radians(self.camera.fov) / 2))
+        px = focal * self.spec.lamina_length * self.leaf_scale / dist
+        level = np.zeros(n, dtype=np.int8)
+        if n > 1:
+            if mid > 0:
+                level[px < mid] = 1
+            if card > 0:
+                level[px < card] = 2
+        self._leaf_pixels = np.broadcast_to(px, (n,)).astype(np.float64)
+        self._lod_level = level
+        self._full_idx = np.flatnonzero(level == 0)
+        self._mid_idx = np.flatnonzero(level == 1)
+        self._lod_idx = np.flatnonzero(level == 2)
+        self.stats.full_leaves = int(self._full_idx.size)
+        self.stats.mid_leaves = int(self._mid_idx.size)
+        self.stats.lod_leaves = int(self._lod_idx.size)
+
+    @property
+    def lod_levels(self) -> NDArray[np.int8]:
+        """Each leaf's level of detail, ``(L,)``: an index into :data:`LOD_LEVELS` (0 full,
+        1 middle, 2 card), from :attr:`leaf_pixels` and the two thresholds."""
+        return self._lod_level.copy()
+
+    @property
+    def leaf_pixels(self) -> NDArray[np.float64]:
+        """Each lamina's projected length at rest, pixels, ``(L,)``: what the level of
+        detail is chosen by (lamina length x scale / distance x focal length)."""
+        return self._leaf_pixels.copy()
 
     def _program(self, shadow: bool) -> Any:
-        vs = S.defines(*(["SHADOW"] if shadow else [])) + S.VERTEX
-        fs = S.defines() + (S.SHADOW_FRAGMENT if shadow else S.FRAGMENT)
+        vs = self._defines(*(["SHADOW"] if shadow else [])) + S.VERTEX
+        fs = self._defines() + (S.SHADOW_FRAGMENT if shadow else S.FRAGMENT)
         try:
             return self.ctx.program(vertex_shader=vs, fragment_shader=fs)
         except Exception as exc:  # the driver's compile log
@@ -406,23 +497,32 @@ class Renderer:
         """A buffer of ``n`` zero ``i_size`` rows (at least one): the leaves' sizes."""
         return self.ctx.buffer(np.zeros((max(n, 1), 4), np.float32).tobytes())
 
+    #: Per level of detail: (its leaves' key, lamina mesh, petiole mesh or None).
+    _KINDS = (("full", "lamina", "petiole"), ("mid", "mid", "mid_petiole"), ("lod", "lod", None))
+
+    def _kind_idx(self, key: str) -> NDArray[np.intp]:
+        return {"full": self._full_idx, "mid": self._mid_idx, "lod": self._lod_idx}[key]
+
     def _setup_cpu(self, size: NDArray) -> None:
         ctx = self.ctx
-        nf, nl, nb = len(self._full_idx), len(self._lod_idx), len(self.rig.branches)
-        self._dyn = {
-            "full": ctx.buffer(reserve=max(nf, 1) * 64), "lod": ctx.buffer(reserve=max(nl, 1) * 64),
-            "pet": ctx.buffer(reserve=max(nf, 1) * 64), "branch": ctx.buffer(reserve=nb * 64),
-        }
-        zf, zl = self._zero_sizes(nf), self._zero_sizes(nl)
+        nb = len(self.rig.branches)
+        self._dyn = {"branch": ctx.buffer(reserve=nb * 64)}
         bsize = ctx.buffer(size.tobytes())
-        # Released by update_scene even where no draw uses them (no far or no near leaves).
-        self._inst_bufs += [zf, zl, bsize]
+        self._inst_bufs.append(bsize)
+        parts = []
+        for key, lam, pet in self._KINDS:
+            cnt = self._kind_idx(key).size
+            self._dyn[key] = ctx.buffer(reserve=max(cnt, 1) * 64)
+            zeros = self._zero_sizes(cnt)
+            # Released by update_scene even where no draw uses them (no leaves of a kind).
+            self._inst_bufs.append(zeros)
+            parts.append(("lamina", lam, self._dyn[key], zeros, cnt))
+            if pet is not None:
+                self._dyn[key + "_pet"] = ctx.buffer(reserve=max(cnt, 1) * 64)
+                parts.append(("petiole", pet, self._dyn[key + "_pet"], zeros, cnt))
+        parts.append(("bark", "tube", self._dyn["branch"], bsize, nb))
         for shadow in (False, True):
             prog = self._progs[("static", shadow)]
-            parts = [("lamina", "lamina", self._dyn["full"], zf, nf),
-                     ("lamina", "lod", self._dyn["lod"], zl, nl),
-                     ("petiole", "petiole", self._dyn["pet"], zf, nf),
-                     ("bark", "tube", self._dyn["branch"], bsize, nb)]
             for part, mesh, mats, sz, n in parts:
                 if n == 0:
                     continue
@@ -541,10 +641,8 @@ class Renderer:
         leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
                       "i_gust"]
         fmt = " ".join(["4f"] * 7) + " 2f"
-        bufs = {
-            "full": ctx.buffer(leaf[self._full_idx].tobytes()) if self._full_idx.size else None,
-            "lod": ctx.buffer(leaf[self._lod_idx].tobytes()) if self._lod_idx.size else None,
-        }
+        bufs = {key: ctx.buffer(leaf[self._kind_idx(key)].tobytes())
+                for key, *_ in self._KINDS if self._kind_idx(key).size}
         # Twig tubes (leaf-bearing) on the GPU; structural branches as CPU matrices.
         tsize = size[tw_idx].copy()
         tsize[:, 3] = bparent[tw_idx]
@@ -555,7 +653,7 @@ class Renderer:
                            .tobytes())
         self._dyn["struct"] = ctx.buffer(reserve=ns * 64)
         self._struct_idx = struct
-        nf, nl, nt = self._full_idx.size, self._lod_idx.size, tw_idx.size
+        nt = tw_idx.size
         self._twig_idx = tw_idx
         # The pose pass: one point per leaf / twig, its matrices captured by transform
         # feedback (lamina then petiole, 128 bytes a leaf; 64 bytes a twig) into the
@@ -576,25 +674,28 @@ class Renderer:
             self._inst_bufs.append(out)
         self._twig_tex = ctx.texture((4 * per_row, rows_tw), 4, dtype="f4")
         self._twig_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
-        for key, cnt in (("full", nf), ("lod", nl)):
-            if cnt:
-                out = self._pose_out[key] = ctx.buffer(reserve=cnt * 128)
-                vao = ctx.vertex_array(p_leaf, [(bufs[key], fmt, *leaf_attrs)],
-                                       skip_errors=True)
-                self._pose_passes.append((p_leaf, vao, out, cnt))
-                self._inst_bufs += [bufs[key], out]
-        zf, zl = self._zero_sizes(nf), self._zero_sizes(nl)
+        for key in bufs:
+            cnt = self._kind_idx(key).size
+            out = self._pose_out[key] = ctx.buffer(reserve=cnt * 128)
+            vao = ctx.vertex_array(p_leaf, [(bufs[key], fmt, *leaf_attrs)], skip_errors=True)
+            self._pose_passes.append((p_leaf, vao, out, cnt))
+            self._inst_bufs += [bufs[key], out]
         tsize_buf = ctx.buffer(np.ascontiguousarray(size[tw_idx] if nt else size[:1]).tobytes())
-        # Released by update_scene even where no draw or pass uses them (no far or no near
-        # leaves, no structural branches, no twigs).
-        self._inst_bufs += [zf, zl, tsize_buf, ssize, twig_buf]
+        # Released by update_scene even where no draw or pass uses them (no leaves of a
+        # kind, no structural branches, no twigs).
+        self._inst_bufs += [tsize_buf, ssize, twig_buf]
+        parts = []
+        for key, lam, pet in self._KINDS:
+            cnt = self._kind_idx(key).size
+            zeros = self._zero_sizes(cnt)
+            self._inst_bufs.append(zeros)
+            parts.append(("lamina", lam, key, "16f 64x", zeros, cnt))
+            if pet is not None:
+                parts.append(("petiole", pet, key, "64x 16f", zeros, cnt))
+        parts.append(("bark", "tube", "twig", "16f", tsize_buf, nt))
         for shadow in (False, True):
             tag = "shadow" if shadow else "main"
             prog = self._progs[("static", shadow)]
-            parts = [("lamina", "lamina", "full", "16f 64x", zf, nf),
-                     ("lamina", "lod", "lod", "16f 64x", zl, nl),
-                     ("petiole", "petiole", "full", "64x 16f", zf, nf),
-                     ("bark", "tube", "twig", "16f", tsize_buf, nt)]
             for part, mesh, key, mfmt, sz, cnt in parts:
                 if cnt:
                     vao = self._vao(prog, mesh, [(self._pose_out[key], mfmt, ["i_model"]),
@@ -616,14 +717,17 @@ class Renderer:
             sm[:, 0, 0] = sm[:, 1, 1] = sm[:, 2, 2] = s
             sm[:, 3, 3] = 1.0
             world = p.world[:, 0] @ sm
-            self._dyn["full"].write(_mat_cols(world[self._full_idx]).tobytes())
-            if self._lod_idx.size:
-                self._dyn["lod"].write(_mat_cols(world[self._lod_idx]).tobytes())
-            local = p.local[self._full_idx, 0].copy()
-            local[:, :3, 3] /= s[self._full_idx, None]
-            pet = p.base[self._full_idx, 0] @ mat_petiole_straight(
-                local, self.spec.petiole_length) @ sm[self._full_idx]
-            self._dyn["pet"].write(_mat_cols(pet).tobytes())
+            for key, _, pet_mesh in self._KINDS:
+                idx = self._kind_idx(key)
+                if not idx.size:
+                    continue
+                self._dyn[key].write(_mat_cols(world[idx]).tobytes())
+                if pet_mesh is not None:
+                    local = p.local[idx, 0].copy()
+                    local[:, :3, 3] /= s[idx, None]
+                    pet = p.base[idx, 0] @ mat_petiole_straight(
+                        local, self.spec.petiole_length) @ sm[idx]
+                    self._dyn[key + "_pet"].write(_mat_cols(pet).tobytes())
             self._dyn["branch"].write(_mat_cols(p.branch[:, 0]).tobytes())
         else:
             if self._struct_poses is not None:
@@ -680,9 +784,18 @@ class Renderer:
         _u(prog, "u_ground_scale", 0.35 * span)
         _u(prog, "u_fog_start", look.fog * span)
         _u(prog, "u_fog_end", look.fog * span * 8)
+        if look.style == "filmic":
+            amb_sky, amb_ground = self._sky_light
+            _u(prog, "u_amb_sky", amb_sky)
+            _u(prog, "u_amb_ground", amb_ground)
+            _u(prog, "u_fog_density", float(look.fog_density))
+            _u(prog, "u_exposure", float(look.exposure))
+            _u(prog, "u_sun_cos", math.cos(math.radians(look.sun_size)))
+            _u(prog, "u_leaf_trans", tuple(float(x) for x in look.leaf_transmission))
         # Texture units: 0 leaf (upper side), 1 shadow, 2 noise, 3 channel info,
         # 4 structural poses, 5-6 previous noise, 7 leaf lower side, 8 shadow depth,
-        # 9 this frame's twig matrices (the pose pass).
+        # 9 this frame's twig matrices (the pose pass), 10 the ground's detail.
+        _u(prog, "u_ground_tex", 10)
         _u(prog, "u_tex", 0)
         _u(prog, "u_tex_lower", 7)
         _u(prog, "u_two_sided", int(self._texture_lower is not None))
@@ -704,8 +817,32 @@ class Renderer:
         _u(prog, "u_chan_prev", 6)
         _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)
 
+    @property
+    def _sky_light(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The filmic look's ambient light: the sky's on an upward normal (``sky_light`` x
+        its cosine-weighted mean radiance) and the ground's bounce on a downward one (the
+        ground's albedo x the sun and sky light it receives)."""
+        from leafwind.render.ground import sky_irradiance
+
+        look = self.look
+        key = (look.sun_direction, look.sun_color, look.sky_zenith, look.sky_horizon,
+               look.ground_color, look.sky_light)
+        if getattr(self, "_sky_light_key", None) != key:
+            d = np.asarray(look.sun_direction, dtype=np.float64)
+            d /= np.linalg.norm(d)
+            sky = look.sky_light * sky_irradiance(
+                sun_direction=d, sun_color=look.sun_color, zenith=look.sky_zenith,
+                horizon=look.sky_horizon, ground_color=look.ground_color)
+            bounce = np.asarray(look.ground_color) * (
+                sky + np.asarray(look.sun_color) * max(float(d[1]), 0.0))
+            self._sky_light_key = key
+            self._sky_light_val = (tuple(map(float, sky)), tuple(map(float, bounce)))
+        return self._sky_light_val
+
     def _bind(self) -> None:
         self._texture.use(0)
+        if self._ground_tex is not None:
+            self._ground_tex.use(10)
         (self._texture if self._texture_lower is None else self._texture_lower).use(7)
         self._shadow_tex.use(1)
         self._shadow_tex.use(8)
@@ -775,9 +912,12 @@ class Renderer:
 
     @property
     def triangles_per_frame(self) -> int:
+        """Triangles of one frame's main pass (the shadow pass draws as many again)."""
         m = self._meshes
-        n = self.stats.full_leaves * (m["lamina"].triangles + m["petiole"].triangles)
-        return n + self.stats.lod_leaves * m["lod"].triangles + len(self.rig.branches) * \
+        st = self.stats
+        n = st.full_leaves * (m["lamina"].triangles + m["petiole"].triangles)
+        n += st.mid_leaves * (m["mid"].triangles + m["mid_petiole"].triangles)
+        return n + st.lod_leaves * m["lod"].triangles + len(self.rig.branches) * \
             m["tube"].triangles
 
     # ------------------------------------------------------------ live updates
@@ -808,7 +948,7 @@ class Renderer:
         self.bounds = scene_bounds(scene)
         self._light_radius = float(np.linalg.norm(self.bounds[1] - self.bounds[0])) / 2
         self._choose_motion()
-        self._lod_split(self._lod_pixels)
+        self._lod_split(*self._lod_pixels)
         self._setup_instances()
         new_tex = (self._noise_tex, self._chan_tex)
         same = all(t is not None for t in (*old_tex, *new_tex)) and \
@@ -901,12 +1041,13 @@ class Renderer:
         self._pose_pass(float(t))
         lam = np.empty((self.n_leaves, 4, 4))
         pet = np.full((self.n_leaves, 4, 4), np.nan)
-        for key, idx in (("full", self._full_idx), ("lod", self._lod_idx)):
+        for key, _, pet_mesh in self._KINDS:
+            idx = self._kind_idx(key)
             if idx.size:
                 rec = np.frombuffer(self._pose_out[key].read(), dtype=np.float32)
                 cols = rec.reshape(idx.size, 2, 4, 4).transpose(0, 1, 3, 2)
                 lam[idx] = cols[:, 0]
-                if key == "full":
+                if pet_mesh is not None:
                     pet[idx] = cols[:, 1]
         branch = np.full((len(self.rig.branches), 4, 4), np.nan)
         if "twig" in self._pose_out:
@@ -932,6 +1073,7 @@ class Renderer:
         self._release_instances()
         objs: list[Any] = [self._sky_vao, self._sky, *self._progs.values(),
                            *self._pose_progs.values(), self._texture, self._texture_lower,
+                           self._ground_tex,
                            self._shadow_fbo, self._shadow_tex, self._shadow_raw,
                            self._fbo, self._color_rb, self._depth_rb]
         if self.samples:

@@ -245,7 +245,9 @@ void main() {
 }
 """
 
-# Lighting in linear RGB, sRGB out. Parts: 0 lamina, 1 petiole, 2 bark, 3 ground.
+# Lighting in linear RGB until the end: tone mapping, then the sRGB encoding, last of all.
+# Parts: 0 lamina, 1 petiole, 2 bark (the ground is the sky pass's). ``CLASSIC`` defined:
+# the look before the filmic one (Look.classic()), kept for comparison.
 LIGHT_GLSL = """
 uniform vec3 u_sun_dir;      // towards the sun
 uniform vec3 u_sun_color;
@@ -257,8 +259,16 @@ uniform sampler2DShadow u_shadow;
 uniform float u_shadow_texel;
 uniform float u_penumbra;    // shadow-map texels
 uniform int u_shadow_on;
+#ifdef CLASSIC
 uniform float u_fog_start;
 uniform float u_fog_end;
+#else
+uniform vec3 u_amb_sky;      // sky light on an upward normal (radiance x albedo = colour)
+uniform vec3 u_amb_ground;   // light bounced off the ground, on a downward normal
+uniform float u_fog_density; // extinction, 1/m
+uniform float u_exposure;
+uniform float u_sun_cos;     // cos of the sun disc's apparent radius
+#endif
 
 const vec2 POISSON[12] = vec2[](
     vec2(-0.326, -0.406), vec2(-0.840, -0.074), vec2(-0.696, 0.457), vec2(-0.203, 0.621),
@@ -274,6 +284,11 @@ uniform sampler2D u_shadow_depth;  // the shadow map's raw depths (no compare)
 uniform float u_pcss_scale;        // penumbra radius, texels per unit of light depth
 uniform float u_pcss_min;          // narrowest penumbra radius, texels
 uniform float u_pcss_max;          // widest penumbra (and blocker search) radius, texels
+
+// Interleaved gradient noise (Jimenez 2014): a fixed per-pixel value in [0, 1).
+float ign() {
+    return fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+}
 
 float sun_visibility(vec4 light_pos, float radius, float bias) {
     if (u_shadow_on == 0) return 1.0;
@@ -292,10 +307,9 @@ float sun_visibility(vec4 light_pos, float radius, float bias) {
         if (n == 0.0) return 1.0;
         radius = clamp((z - blockers / n) * u_pcss_scale, u_pcss_min, u_pcss_max);
     }
-    // A per-pixel turn of the tap pattern (interleaved gradient noise, Jimenez 2014) makes
-    // a wide filter's 12 taps a fine grain instead of 12 ghost copies of thin occluders.
-    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy,
-                                                      vec2(0.06711056, 0.00583715))));
+    // A per-pixel turn of the tap pattern makes a wide filter's 12 taps a fine grain
+    // instead of 12 ghost copies of thin occluders.
+    float a = 6.2831853 * ign();
     mat2 rot = u_pcss_scale > 0.0 ? mat2(cos(a), sin(a), -sin(a), cos(a)) : mat2(1.0);
     float sum = 0.0;
     for (int i = 0; i < 12; i++) {
@@ -304,6 +318,7 @@ float sun_visibility(vec4 light_pos, float radius, float bias) {
     return sum / 12.0;
 }
 
+#ifdef CLASSIC
 vec3 sky_color(vec3 dir) {
     float h = clamp(dir.y, -0.2, 1.0);
     vec3 c = mix(u_sky_horizon, u_sky_zenith, pow(max(h, 0.0), 0.6));
@@ -322,6 +337,67 @@ vec3 apply_fog(vec3 c, vec3 world) {
     float f = smoothstep(u_fog_start, u_fog_end, d);
     return mix(c, u_sky_horizon, f);
 }
+#else
+// The sky's radiance seen along dir (unit), without the sun's disc. The air mass grows
+// toward the horizon, so the zenith's blue pales into a whiter haze there (the horizon
+// colour); single scattering by haze (Mie, Henyey-Greenstein g = 0.76) brightens the sky
+// around the sun, most of all low down where the path through the haze is longest.
+vec3 sky_radiance(vec3 dir) {
+    float h = max(dir.y, 0.0);
+    float air = (1.0 - h) * (1.0 - h) * (1.0 - h);
+    vec3 c = mix(u_sky_zenith, u_sky_horizon, air);
+    float mu = dot(dir, u_sun_dir);
+    c *= 0.85 + 0.15 * mu * mu;                              // Rayleigh phase, 1 + mu^2
+    const float g = 0.76;
+    float hg = (1.0 - g * g) / (12.566371 * pow(1.0 + g * g - 2.0 * g * mu, 1.5));
+    c += u_sun_color * hg * (0.10 + 0.12 * air);
+    if (dir.y < 0.0)  // below the horizon without a ground: darker, toward the ground
+        c = mix(c, u_ground_color * 2.0, smoothstep(0.0, -0.25, dir.y));
+    return c;
+}
+
+// The sky with the sun's disc (edge over a pixel-ish width, limb a little darker).
+vec3 sky_color(vec3 dir) {
+    vec3 c = sky_radiance(dir);
+    float mu = dot(dir, u_sun_dir);
+    float edge = (1.0 - u_sun_cos) * 0.25;
+    float disc = smoothstep(u_sun_cos - edge, u_sun_cos + edge, mu);
+    float limb = 0.6 + 0.4 * clamp((mu - u_sun_cos) / (1.0 - u_sun_cos), 0.0, 1.0);
+    return c + u_sun_color * 40.0 * disc * limb;
+}
+
+// Filmic tone mapping: Narkowicz's (2015) fit of the ACES RRT + ODT, on exposed linear
+// RGB; then the exact sRGB encoding (IEC 61966-2-1: linear toe, 2.4 power), and a dither
+// of half an 8-bit step against banding in the sky's gradient.
+vec3 aces_fitted(vec3 x) {
+    return clamp(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0);
+}
+
+vec3 srgb_encode(vec3 c) {
+    vec3 lo = 12.92 * c;
+    vec3 hi = 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055;
+    return mix(lo, hi, step(vec3(0.0031308), c));
+}
+
+vec3 to_srgb(vec3 c) {
+    return srgb_encode(aces_fitted(c * u_exposure)) + (ign() - 0.5) / 255.0;
+}
+
+// Aerial perspective: extinction exp(-sigma d) over the distance in metres, and light
+// scattered in toward the eye, the colour of the sky at the horizon in that direction.
+vec3 apply_fog(vec3 c, vec3 world) {
+    vec3 d = world - u_eye;
+    float dist = length(d);
+    vec3 flat_dir = normalize(vec3(d.x, 0.0, d.z) + vec3(0.0, 1e-6, 0.0));
+    float T = exp(-u_fog_density * dist);
+    return c * T + sky_radiance(flat_dir) * (1.0 - T);
+}
+
+// Hemispherical sky light plus the ground's bounce, for a unit normal.
+vec3 ambient(vec3 n) {
+    return mix(u_amb_ground, u_amb_sky, 0.5 + 0.5 * n.y);
+}
+#endif
 """
 
 FRAGMENT = LIGHT_GLSL + """
@@ -334,6 +410,9 @@ uniform sampler2D u_tex_lower;  // lower (abaxial) side, when u_two_sided
 uniform int u_two_sided;
 uniform int u_part;
 uniform vec3 u_color;
+#ifndef CLASSIC
+uniform vec3 u_leaf_trans;      // sunlight through the lamina, x albedo
+#endif
 out vec4 f_color;
 
 void main() {
@@ -356,22 +435,36 @@ void main() {
         float ndl = dot(n, L);
         float vis = sun_visibility(v_light, u_penumbra, 0.0015);
         float diff = max(ndl, 0.0);
-        // Light through the lamina (a thin leaf transmits yellow-green light).
-        float trans = max(-ndl, 0.0) * (0.35 + 0.65 * pow(max(dot(-v, L), 0.0), 4.0));
-        vec3 trans_col = albedo * vec3(1.5, 1.9, 0.6) * 0.55;
         vec3 h = normalize(L + v);
         float spec = (upper ? 0.22 : 0.04) * pow(max(dot(n, h), 0.0), upper ? 48.0 : 12.0)
                      * step(0.0, ndl);
+#ifdef CLASSIC
+        // Light through the lamina (a thin leaf transmits yellow-green light).
+        float trans = max(-ndl, 0.0) * (0.35 + 0.65 * pow(max(dot(-v, L), 0.0), 4.0));
+        vec3 trans_col = albedo * vec3(1.5, 1.9, 0.6) * 0.55;
         vec3 amb = mix(u_ground_color * 1.5, mix(u_sky_zenith, u_sky_horizon, 0.4),
                        0.5 + 0.5 * n.y) * 0.6;
+#else
+        // Sunlight through the lamina, seen from its shaded side: diffuse transmission
+        // (the sun's cosine on the far side) and a forward-scattered lobe toward the sun,
+        // so a leaf between the eye and the sun glows yellow-green.
+        float fwd = max(dot(-v, L), 0.0);
+        float trans = max(-ndl, 0.0) * (0.45 + 1.6 * pow(fwd, 6.0));
+        vec3 trans_col = albedo * u_leaf_trans;
+        vec3 amb = ambient(n);
+#endif
         col = albedo * amb + vis * u_sun_color * (albedo * diff + trans_col * trans + spec);
     } else {
         if (!gl_FrontFacing) n = -n;
         vec3 albedo = u_color;
         float ndl = max(dot(n, L), 0.0);
         float vis = sun_visibility(v_light, u_penumbra, 0.002);
+#ifdef CLASSIC
         vec3 amb = mix(u_ground_color * 1.5, mix(u_sky_zenith, u_sky_horizon, 0.4),
                        0.5 + 0.5 * n.y) * 0.5;
+#else
+        vec3 amb = ambient(n);
+#endif
         vec3 h = normalize(L + v);
         float spec = 0.06 * pow(max(dot(n, h), 0.0), 24.0) * step(0.0, ndl);
         col = albedo * amb + vis * u_sun_color * (albedo * ndl + spec);
@@ -397,8 +490,12 @@ uniform mat4 u_light_vp;
 uniform float u_ground_y;
 uniform float u_ground_on;
 uniform float u_ground_scale;
+#ifndef CLASSIC
+uniform sampler2D u_ground_tex;  // tileable detail: R blades, G clumps, B patches, A soil
+#endif
 out vec4 f_color;
 
+#ifdef CLASSIC
 float hash(vec2 p) { return fract(sin(dot(p, vec2(12.9898, 78.233))) * 43758.5453); }
 float vnoise(vec2 p) {
     vec2 i = floor(p);
@@ -407,6 +504,38 @@ float vnoise(vec2 p) {
     return mix(mix(hash(i), hash(i + vec2(1, 0)), f.x),
                mix(hash(i + vec2(0, 1)), hash(i + vec2(1, 1)), f.x), f.y);
 }
+#else
+// One layer of the ground texture, tile metres a side, turned by rot: sampled with the
+// pixel's footprint (the ground point's screen derivatives), so its mip level averages
+// away what is smaller than a pixel: sharp near the eye, no shimmer far away.
+vec4 layer(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
+    float s = 1.0 / tile;
+    return textureGrad(u_ground_tex, rot * p * s, rot * dx * s, rot * dy * s);
+}
+
+// Albedo of grass and soil at ground point p (metres), from four layers of one texture
+// between 0.25 m and 90 m: blades, clumps, patches, and large-scale soil and dry grass.
+vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
+    const mat2 R1 = mat2(0.8, 0.6, -0.6, 0.8);
+    const mat2 R2 = mat2(-0.28, 0.96, -0.96, -0.28);
+    const mat2 R3 = mat2(0.6, -0.8, 0.8, 0.6);
+    float blades = layer(p, dx, dy, 0.25, mat2(1.0)).r;
+    vec4 clumps = layer(p, dx, dy, 1.9, R1);
+    vec4 patches = layer(p, dx, dy, 13.0, R2);
+    vec4 big = layer(p, dx, dy, 90.0, R3);
+    vec3 lush = u_ground_color * vec3(0.85, 1.00, 0.80);
+    vec3 dry = u_ground_color * vec3(1.40, 1.15, 0.85);
+    vec3 soil = vec3(0.105, 0.075, 0.050);
+    float d = smoothstep(0.40, 0.75, 0.55 * patches.b + 0.45 * big.b);
+    vec3 c = mix(lush, dry, d);
+    // Bare soil between the clumps where the grass is sparse.
+    float bare = smoothstep(0.62, 0.85, 0.5 * clumps.a + 0.3 * patches.a + 0.2 * big.a);
+    c = mix(c, soil, bare * 0.8);
+    c *= 0.70 + 0.60 * clumps.g;
+    c *= mix(0.45 + 1.10 * blades, 1.0, bare * 0.6);
+    return c;
+}
+#endif
 
 void main() {
     vec4 a = u_inv_viewproj * vec4(v_ndc, -1.0, 1.0);
@@ -414,20 +543,41 @@ void main() {
     vec3 p0 = a.xyz / a.w;
     vec3 dir = normalize(b.xyz / b.w - p0);
     vec3 col = sky_color(dir);
+#ifndef CLASSIC
+    // The ground point for every pixel (derivatives need them all; above the horizon a
+    // far point stands in).
+    float tg = (u_ground_y - p0.y) / min(dir.y, -1e-4);
+    vec2 gp = (p0 + tg * dir).xz;
+    vec2 gdx = dFdx(gp);
+    vec2 gdy = dFdy(gp);
+#endif
     if (u_ground_on > 0.5 && dir.y < 0.0 && p0.y > u_ground_y) {
         // The ground plane, ray-cast here so it needs no geometry and no far plane.
         float t = (u_ground_y - p0.y) / dir.y;
         vec3 w = p0 + t * dir;
         vec4 lp = u_light_vp * vec4(w, 1.0);
         float vis = sun_visibility(lp, u_penumbra * 2.5, 0.001);
+#ifdef CLASSIC
         // Soft, large-scale variation of the ground (smooth value noise, two octaves).
         vec2 g2 = w.xz / u_ground_scale;
         float m = 0.8 + 0.25 * vnoise(g2) + 0.12 * vnoise(g2 * 4.7);
         vec3 albedo = u_ground_color * m * mix(vec3(1.0), vec3(1.25, 1.0, 0.7),
                                                vnoise(w.xz / u_ground_scale * 0.37 + 7.0));
         vec3 amb = mix(u_sky_zenith, u_sky_horizon, 0.5) * 0.75;
+#else
+        vec3 albedo = ground_albedo(gp, gdx, gdy);
+        vec3 amb = u_amb_sky;
+#endif
         vec3 g = albedo * (amb + vis * u_sun_color * max(u_sun_dir.y, 0.0));
+#ifdef CLASSIC
         col = apply_fog(g, w);
+#else
+        // The haze over the ground as a standing eye (1.6 m) sees it at this angle below
+        // the horizon: from a lower eye (a leaf above the grass) the plane's horizon would
+        // be a few metres away, a hard line against the sky.
+        float hf = max(p0.y - u_ground_y, 1.6);
+        col = apply_fog(g, u_eye + dir * (hf / -dir.y));
+#endif
         vec4 clip = u_viewproj * vec4(w, 1.0);
         gl_FragDepth = clamp(clip.z / clip.w * 0.5 + 0.5, 0.0, 0.999999);
     } else {

@@ -217,10 +217,11 @@ class MotionConfig(_Model):
 class CameraConfig(_Model):
     """Where the camera is and what it looks at. Unset (no ``[camera]`` in the file), a
     canopy or a twig is framed automatically on the scene's bounds and the single leaf is
-    seen face-on (:data:`SINGLE_LEAF_CAMERA`, these defaults)."""
+    seen from a little below, against the sky, the horizon in the lower third
+    (:data:`SINGLE_LEAF_CAMERA`, these defaults)."""
 
-    position: Vec3 = (0.13, 0.22, 0.20)
-    target: Vec3 = (0.11, 0.03, 0.0)
+    position: Vec3 = (0.21, 0.015, 0.19)
+    target: Vec3 = (0.13, 0.035, 0.0)
     up: Vec3 = (0.0, 1.0, 0.0)
     fov: Float = Field(default=40.0, gt=1, lt=170)  # degrees; the renderer's range
 
@@ -233,7 +234,8 @@ class CameraConfig(_Model):
         return self
 
 
-#: The single leaf's default view, face-on (a scene with ``layout.kind = "single"`` and no
+#: The single leaf's default view, from a little below and in front, looking up 6 degrees
+#: so the sky and the horizon show behind the leaf (a scene with ``layout.kind = "single"`` and no
 #: ``[camera]`` uses it; other layouts without one are framed on their bounds).
 SINGLE_LEAF_CAMERA = CameraConfig()
 
