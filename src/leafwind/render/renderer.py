@@ -66,10 +66,10 @@ class Look:
     shadow_softness: float = 0.03
     curl: float = 0.25            # lamina curl along the midrib, rad
     style: str = "filmic"         # one of STYLES
-    exposure: float = 1.0         # filmic: scale of the linear colour before tone mapping
+    exposure: float = 1.2         # filmic: scale of the linear colour before tone mapping
     #: Filmic: the sky light's strength, × the cosine-weighted mean of the sky's radiance
     #: (what a clear sky gives a level surface; more stands for light scattered around).
-    sky_light: float = 1.45
+    sky_light: float = 2.2
     fog_density: float = 0.003    # filmic: aerial perspective's extinction, per metre
     #: Filmic: sunlight through the lamina, × its albedo (yellow-green: more red and
     #: green than a leaf reflects, little blue).

@@ -507,19 +507,32 @@ float vnoise(vec2 p) {
 #else
 // One layer of the ground texture, tile metres a side, turned by rot: sampled with the
 // pixel's footprint (the ground point's screen derivatives), so its mip level averages
-// away what is smaller than a pixel: sharp near the eye, no shimmer far away.
+// away what is smaller than a pixel: sharp near the eye, no shimmer far away. Two taps
+// along the footprint's long axis, each with half of it: a 2x anisotropic filter, so the
+// ground seen at a grazing angle is not blurred to its short axis' mip level.
 vec4 layer(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
     float s = 1.0 / tile;
-    return textureGrad(u_ground_tex, rot * p * s, rot * dx * s, rot * dy * s);
+    vec2 q = rot * p * s;
+    vec2 gx = rot * dx * s;
+    vec2 gy = rot * dy * s;
+    bool x_long = dot(gx, gx) > dot(gy, gy);
+    vec2 major = 0.5 * (x_long ? gx : gy);
+    vec2 minor = x_long ? gy : gx;
+    vec2 ga = x_long ? major : minor;
+    vec2 gb = x_long ? minor : major;
+    return 0.5 * (textureGrad(u_ground_tex, q - 0.5 * major, ga, gb)
+                  + textureGrad(u_ground_tex, q + 0.5 * major, ga, gb));
 }
 
-// Albedo of grass and soil at ground point p (metres), from four layers of one texture
-// between 0.25 m and 90 m: blades, clumps, patches, and large-scale soil and dry grass.
+// Albedo of grass and soil at ground point p (metres), from layers of one texture
+// between 0.25 m and 90 m: blades, tufts, clumps, patches, and large-scale soil and dry
+// grass.
 vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
     const mat2 R1 = mat2(0.8, 0.6, -0.6, 0.8);
     const mat2 R2 = mat2(-0.28, 0.96, -0.96, -0.28);
     const mat2 R3 = mat2(0.6, -0.8, 0.8, 0.6);
     float blades = layer(p, dx, dy, 0.25, mat2(1.0)).r;
+    float tufts = layer(p, dx, dy, 1.3, R3).r;
     vec4 clumps = layer(p, dx, dy, 1.9, R1);
     vec4 patches = layer(p, dx, dy, 13.0, R2);
     vec4 big = layer(p, dx, dy, 90.0, R3);
@@ -532,7 +545,7 @@ vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
     float bare = smoothstep(0.62, 0.85, 0.5 * clumps.a + 0.3 * patches.a + 0.2 * big.a);
     c = mix(c, soil, bare * 0.8);
     c *= 0.70 + 0.60 * clumps.g;
-    c *= mix(0.45 + 1.10 * blades, 1.0, bare * 0.6);
+    c *= mix((0.45 + 1.10 * blades) * (0.55 + 0.90 * tufts), 1.0, bare * 0.6);
     return c;
 }
 #endif
