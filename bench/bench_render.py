@@ -1,5 +1,6 @@
 """Render benchmarks: CPU time per frame with GPU motion vs leaf count, animated vs static,
-and the render job's wall time vs render-only and encode-only (same run, ratios)."""
+the filmic look's frame time vs the classic look's, and the render job's wall time vs
+render-only and encode-only (same run, ratios)."""
 
 from __future__ import annotations
 
@@ -130,6 +131,41 @@ def _fps_pair(anim_r, static_r, frames: int) -> tuple[float, float]:
     return 1.0 / float(np.median(anim)), 1.0 / float(np.median(stat))
 
 
+def _look_rows(ctx, quick: bool) -> list[dict]:
+    """Frame time of the filmic look against the classic one (``Look.classic()``: the
+    shading before it), same scene, same camera, 1280x720, 4x MSAA, shadows: the single
+    leaf and a 500-leaf canopy. Frames interleaved (filmic, classic, in turn, the first
+    of each round alternating), each to ``ctx.finish()``; medians."""
+    from leafwind.render import Look, Renderer
+
+    rows = []
+    frames = 5 if quick else 21
+    for name, n in (("single_leaf", 1), ("canopy_500", 500)):
+        sc = _scene(n)
+        rs = {style: Renderer(sc, size=(1280, 720), samples=4, shadow_size=2048, ctx=ctx,
+                              look=Look() if style == "filmic" else Look.classic())
+              for style in ("filmic", "classic")}
+        times: dict[str, list[float]] = {k: [] for k in rs}
+        order = list(rs)
+        for i in range(frames + 1):
+            t = (i + 1) / 30
+            for k in order:
+                a = time.perf_counter()
+                rs[k].render_to_fbo(t)
+                ctx.finish()
+                if i:  # the first round warms both up
+                    times[k].append(time.perf_counter() - a)
+            order.reverse()
+        f, c = (float(np.median(times[k])) for k in ("filmic", "classic"))
+        rows.append({"bench": "look_frame", "scene": name, "filmic_ms": 1e3 * f,
+                     "classic_ms": 1e3 * c, "ratio": f / c,
+                     "triangles": rs["filmic"].triangles_per_frame,
+                     "mid_leaves": rs["filmic"].stats.mid_leaves})
+        for r in rs.values():
+            r.release()
+    return rows
+
+
 def run(quick: bool = False) -> list[dict]:
     from leafwind.export.video import open_sink
     from leafwind.render import Renderer, create_context
@@ -139,6 +175,7 @@ def run(quick: bool = False) -> list[dict]:
     frames = 9 if quick else 41
     size = (320, 180)
     rows = _cpu_rows(ctx, size, quick)
+    rows += _look_rows(ctx, quick)
     sc = _scene(10_000)
     r = Renderer(sc, size=size, samples=0, shadow_size=1024, ctx=ctx)
     rs = Renderer(sc, size=size, samples=0, shadow_size=1024, ctx=ctx, motion="cpu")

@@ -349,7 +349,8 @@ vec3 sky_radiance(vec3 dir) {
     float mu = dot(dir, u_sun_dir);
     c *= 0.85 + 0.15 * mu * mu;                              // Rayleigh phase, 1 + mu^2
     const float g = 0.76;
-    float hg = (1.0 - g * g) / (12.566371 * pow(1.0 + g * g - 2.0 * g * mu, 1.5));
+    float q = 1.0 + g * g - 2.0 * g * mu;
+    float hg = (1.0 - g * g) / (12.566371 * q * sqrt(q));
     c += u_sun_color * hg * (0.10 + 0.12 * air);
     if (dir.y < 0.0)  // below the horizon without a ground: darker, toward the ground
         c = mix(c, u_ground_color * 2.0, smoothstep(0.0, -0.25, dir.y));
@@ -507,33 +508,37 @@ float vnoise(vec2 p) {
 #else
 // One layer of the ground texture, tile metres a side, turned by rot: sampled with the
 // pixel's footprint (the ground point's screen derivatives), so its mip level averages
-// away what is smaller than a pixel: sharp near the eye, no shimmer far away. Two taps
-// along the footprint's long axis, each with half of it: a 2x anisotropic filter, so the
-// ground seen at a grazing angle is not blurred to its short axis' mip level.
+// away what is smaller than a pixel: sharp near the eye, no shimmer far away.
 vec4 layer(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
+    float s = 1.0 / tile;
+    return textureGrad(u_ground_tex, rot * p * s, rot * dx * s, rot * dy * s);
+}
+
+// The same with two taps along the footprint's long axis, each with half of it: a 2x
+// anisotropic filter, so fine detail seen at a grazing angle is not blurred to the mip
+// level of the footprint's long axis (hardware anisotropy costs llvmpipe seconds).
+vec4 layer2(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
     float s = 1.0 / tile;
     vec2 q = rot * p * s;
     vec2 gx = rot * dx * s;
     vec2 gy = rot * dy * s;
     bool x_long = dot(gx, gx) > dot(gy, gy);
     vec2 major = 0.5 * (x_long ? gx : gy);
-    vec2 minor = x_long ? gy : gx;
-    vec2 ga = x_long ? major : minor;
-    vec2 gb = x_long ? minor : major;
+    vec2 ga = x_long ? major : gx;
+    vec2 gb = x_long ? gy : major;
     return 0.5 * (textureGrad(u_ground_tex, q - 0.5 * major, ga, gb)
                   + textureGrad(u_ground_tex, q + 0.5 * major, ga, gb));
 }
 
 // Albedo of grass and soil at ground point p (metres), from layers of one texture
-// between 0.25 m and 90 m: blades, tufts, clumps, patches, and large-scale soil and dry
-// grass.
+// between 0.25 m and 90 m: blades; tufts, clumps and bare soil; patches of dry grass;
+// and the same at a large scale.
 vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
     const mat2 R1 = mat2(0.8, 0.6, -0.6, 0.8);
     const mat2 R2 = mat2(-0.28, 0.96, -0.96, -0.28);
     const mat2 R3 = mat2(0.6, -0.8, 0.8, 0.6);
     float blades = layer(p, dx, dy, 0.25, mat2(1.0)).r;
-    float tufts = layer(p, dx, dy, 1.3, R3).r;
-    vec4 clumps = layer(p, dx, dy, 1.9, R1);
+    vec4 tufts = layer2(p, dx, dy, 1.3, R1);
     vec4 patches = layer(p, dx, dy, 13.0, R2);
     vec4 big = layer(p, dx, dy, 90.0, R3);
     vec3 lush = u_ground_color * vec3(0.85, 1.00, 0.80);
@@ -542,10 +547,10 @@ vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
     float d = smoothstep(0.40, 0.75, 0.55 * patches.b + 0.45 * big.b);
     vec3 c = mix(lush, dry, d);
     // Bare soil between the clumps where the grass is sparse.
-    float bare = smoothstep(0.62, 0.85, 0.5 * clumps.a + 0.3 * patches.a + 0.2 * big.a);
+    float bare = smoothstep(0.62, 0.85, 0.5 * tufts.a + 0.3 * patches.a + 0.2 * big.a);
     c = mix(c, soil, bare * 0.8);
-    c *= 0.70 + 0.60 * clumps.g;
-    c *= mix((0.45 + 1.10 * blades) * (0.55 + 0.90 * tufts), 1.0, bare * 0.6);
+    c *= (0.70 + 0.60 * tufts.g) * (0.80 + 0.40 * patches.g);
+    c *= mix((0.45 + 1.10 * blades) * (0.55 + 0.90 * tufts.r), 1.0, bare * 0.6);
     return c;
 }
 #endif
@@ -555,7 +560,7 @@ void main() {
     vec4 b = u_inv_viewproj * vec4(v_ndc, 1.0, 1.0);
     vec3 p0 = a.xyz / a.w;
     vec3 dir = normalize(b.xyz / b.w - p0);
-    vec3 col = sky_color(dir);
+    vec3 col;
 #ifndef CLASSIC
     // The ground point for every pixel (derivatives need them all; above the horizon a
     // far point stands in).
@@ -594,6 +599,7 @@ void main() {
         vec4 clip = u_viewproj * vec4(w, 1.0);
         gl_FragDepth = clamp(clip.z / clip.w * 0.5 + 0.5, 0.0, 0.999999);
     } else {
+        col = sky_color(dir);
         gl_FragDepth = 0.999999;
     }
     f_color = vec4(to_srgb(col), 1.0);
