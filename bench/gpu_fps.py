@@ -8,11 +8,17 @@ frame). Each frame is timed to ``ctx.finish()`` ("draw", what a viewer shows) an
 separate frames, with the read-back a video needs ("draw + read"). Medians of the
 interleaved frames; set-up (scene, renderer, first frame) is reported apart.
 
+Triangles per frame are reported with the three levels of detail (full, middle, card)
+and without the middle one (``mid_pixels=0``: those leaves drawn in full), from the
+renderers' level-of-detail split; ``--triangles-only`` reports just these, without
+timing a frame, so they can be taken on any machine with an OpenGL context (llvmpipe).
+
 Not one of ``python -m bench``'s suites: on a CPU renderer (llvmpipe) 10^6 leaves take
 seconds a frame. Run it where a GPU is, e.g.::
 
     python -m bench.gpu_fps --json out/gpu_fps.json
     python -m bench.gpu_fps --leaves 1000 --frames 3   # a quick check anywhere
+    python -m bench.gpu_fps --leaves 1000 10000 --triangles-only
 """
 
 from __future__ import annotations
@@ -36,7 +42,8 @@ def _frame_seconds(r, t: float, read: bool) -> float:
     return time.perf_counter() - a
 
 
-def measure(n: int, size: tuple[int, int], frames: int, quality: str, ctx) -> dict:
+def measure(n: int, size: tuple[int, int], frames: int, quality: str, ctx, *,
+            triangles_only: bool = False) -> dict:
     from bench.bench_render import _scene
     from leafwind.render import Renderer
     from leafwind.render.job import QUALITY
@@ -49,17 +56,34 @@ def measure(n: int, size: tuple[int, int], frames: int, quality: str, ctx) -> di
                  "samples": samples, "scene_s": build_scene}
     rs: dict = {}
     try:
+        # Without the middle level of detail: no frame drawn, only the split and counts.
+        a = time.perf_counter()
+        flat = Renderer(sc, size=size, samples=samples, shadow_size=shadow, detail=detail,
+                        ctx=ctx, motion="gpu", mid_pixels=0.0)
+        out["setup_no_mid_s"] = time.perf_counter() - a
+        out["triangles_no_mid"] = flat.triangles_per_frame
+        out["full_leaves_no_mid"] = flat.stats.full_leaves
+        flat.release()
         for motion in ("gpu", "cpu"):
+            if triangles_only and motion == "cpu":
+                continue
             a = time.perf_counter()
             rs[motion] = Renderer(sc, size=size, samples=samples, shadow_size=shadow,
                                   detail=detail, ctx=ctx, motion=motion)
-            rs[motion].render(0.0)  # first frame: shader compile, uploads
-            ctx.finish()
+            if not triangles_only:
+                rs[motion].render(0.0)  # first frame: shader compile, uploads
+                ctx.finish()
             out[f"setup_{motion}_s"] = time.perf_counter() - a
         # Where GPU motion fell back to the CPU, the ratio would compare CPU with CPU.
-        out["gpu_motion_used"] = rs["gpu"].motion_used
-        out["triangles"] = rs["gpu"].triangles_per_frame
-        out["lod_leaves"] = rs["gpu"].stats.lod_leaves
+        g = rs["gpu"]
+        out["gpu_motion_used"] = g.motion_used
+        out["triangles"] = g.triangles_per_frame
+        out["full_leaves"] = g.stats.full_leaves
+        out["mid_leaves"] = g.stats.mid_leaves
+        out["lod_leaves"] = g.stats.lod_leaves
+        out["triangles_vs_no_mid"] = out["triangles"] / out["triangles_no_mid"]
+        if triangles_only:
+            return out
         times: dict[str, list[float]] = {f"{m}_{k}": [] for m in rs for k in ("draw", "read")}
         order = list(rs)
         for i in range(frames + 2):  # the first two rounds warm up
@@ -92,6 +116,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--frames", type=int, default=30, help="timed frames per path")
     ap.add_argument("--quality", default="normal", choices=("draft", "normal", "high"))
     ap.add_argument("--json", help="also write the rows here")
+    ap.add_argument("--triangles-only", action="store_true",
+                    help="report triangles per frame (with and without the middle level of "
+                         "detail) without timing frames: no GPU needed")
     args = ap.parse_args(argv)
     if args.frames < 1:
         ap.error(f"--frames must be at least 1, got {args.frames}")
@@ -105,7 +132,8 @@ def main(argv: list[str] | None = None) -> None:
     rows = []
     for n in args.leaves:
         console.print(f"{n} leaves …")
-        rows.append(measure(n, size, args.frames, args.quality, ctx))
+        rows.append(measure(n, size, args.frames, args.quality, ctx,
+                            triangles_only=args.triangles_only))
         table = Table("figure", "value")
         for k, v in rows[-1].items():
             table.add_row(k, f"{v:.3g}" if isinstance(v, float) else str(v))
