@@ -175,8 +175,8 @@ def test_ground_is_sharp_near_the_eye_and_calm_far_away(gl, scene):
     def detail(a, rows):  # mean absolute difference between neighbouring pixels
         return np.abs(np.diff(a[rows], axis=1)).mean()
     near = slice(200, 240)
-    assert detail(img, near) > 4 * detail(old, near)
-    assert detail(img, near) > 3.0
+    assert detail(img, near) > 3 * detail(old, near)
+    assert detail(img, near) > 2.0
     horizon = int(np.argmax(np.abs(np.diff(img.mean(1))) > 0.5))  # first step down the sky
     dirs = _pixel_dirs(cam, (320, 240))
     row_h = int(np.argmax(dirs[:, 160, 1] < 0))  # the first row below the horizon

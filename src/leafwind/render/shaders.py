@@ -514,22 +514,6 @@ vec4 layer(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
     return textureGrad(u_ground_tex, rot * p * s, rot * dx * s, rot * dy * s);
 }
 
-// The same with two taps along the footprint's long axis, each with half of it: a 2x
-// anisotropic filter, so fine detail seen at a grazing angle is not blurred to the mip
-// level of the footprint's long axis (hardware anisotropy costs llvmpipe seconds).
-vec4 layer2(vec2 p, vec2 dx, vec2 dy, float tile, mat2 rot) {
-    float s = 1.0 / tile;
-    vec2 q = rot * p * s;
-    vec2 gx = rot * dx * s;
-    vec2 gy = rot * dy * s;
-    bool x_long = dot(gx, gx) > dot(gy, gy);
-    vec2 major = 0.5 * (x_long ? gx : gy);
-    vec2 ga = x_long ? major : gx;
-    vec2 gb = x_long ? gy : major;
-    return 0.5 * (textureGrad(u_ground_tex, q - 0.5 * major, ga, gb)
-                  + textureGrad(u_ground_tex, q + 0.5 * major, ga, gb));
-}
-
 // Albedo of grass and soil at ground point p (metres), from layers of one texture
 // between 0.25 m and 90 m: blades; tufts, clumps and bare soil; patches of dry grass;
 // and the same at a large scale.
@@ -538,7 +522,7 @@ vec3 ground_albedo(vec2 p, vec2 dx, vec2 dy) {
     const mat2 R2 = mat2(-0.28, 0.96, -0.96, -0.28);
     const mat2 R3 = mat2(0.6, -0.8, 0.8, 0.6);
     float blades = layer(p, dx, dy, 0.25, mat2(1.0)).r;
-    vec4 tufts = layer2(p, dx, dy, 1.3, R1);
+    vec4 tufts = layer(p, dx, dy, 1.3, R1);
     vec4 patches = layer(p, dx, dy, 13.0, R2);
     vec4 big = layer(p, dx, dy, 90.0, R3);
     vec3 lush = u_ground_color * vec3(0.85, 1.00, 0.80);
