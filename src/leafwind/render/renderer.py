@@ -1,7 +1,9 @@
 """Draw a scene's leaves, petioles and branches with OpenGL (moderngl), one frame at a time.
 
-One instanced draw per mesh kind (full lamina, cheap lamina, petiole, twig tube, branch
-tube), each reading a world matrix per instance. The matrices come either from the CPU
+One instanced draw per mesh kind (the lamina at three levels of detail: full, middle and
+card; the petiole at two; twig tube, branch tube), each reading a world matrix per
+instance. The look (sky, light, tone mapping, ground, fog) is a :class:`Look`, described
+in docs/rendering.md. The matrices come either from the CPU
 (``motion="cpu"``: the motion module's poses uploaded every frame, the reference) or from
 the GPU (``motion="gpu"``: a pose pass, a vertex shader run once per twig and once per
 leaf each frame with transform feedback, from per-leaf parameters uploaded once and the
