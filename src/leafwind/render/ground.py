@@ -10,12 +10,14 @@ light on the scene (:func:`sky_irradiance`).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from leafwind._rng import as_generator
 
-__all__ = ["ground_texture", "sky_irradiance", "sky_radiance"]
+__all__ = ["default_ground_texture", "ground_texture", "sky_irradiance", "sky_radiance"]
 
 #: Henyey-Greenstein asymmetry of the haze around the sun (as in the shader).
 HAZE_G = 0.76
@@ -93,6 +95,15 @@ def ground_texture(resolution: int = 512, *, rng: object = 0) -> NDArray[np.uint
         c = np.clip(c - c.mean() + 0.5, 0.0, 1.0)
         out[..., i] = c - c.mean() + 0.5  # the clip moved the mean: centre it again
     return np.clip(np.rint(out * 255), 0, 255).astype(np.uint8)
+
+
+@lru_cache(maxsize=2)
+def default_ground_texture(resolution: int = 512) -> NDArray[np.uint8]:
+    """:func:`ground_texture` with seed 0, made once per process (about a second) and
+    shared by every renderer: read-only."""
+    tex = ground_texture(resolution, rng=0)
+    tex.flags.writeable = False
+    return tex
 
 
 def sky_radiance(dirs: ArrayLike, *, sun_direction: ArrayLike, sun_color: ArrayLike,

@@ -293,9 +293,9 @@ class Renderer:
         self._texture, self._texture_lower = self._leaf_textures()
         self._ground_tex = None
         if self.look.style == "filmic":
-            from leafwind.render.ground import ground_texture
+            from leafwind.render.ground import default_ground_texture
 
-            self._ground_tex = self._gl_texture(ground_texture(512, rng=0), repeat=True)
+            self._ground_tex = self._gl_texture(default_ground_texture(512), repeat=True)
             # Anisotropic filtering of a full-screen layer costs llvmpipe seconds a frame.
             software = any(n in renderer_name(ctx).lower() for n in _SOFTWARE)
             self._ground_tex.anisotropy = 1.0 if software else 8.0
