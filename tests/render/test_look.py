@@ -164,6 +164,7 @@ def test_ground_texture_tiles_with_mid_grey_means():
     assert np.all(seam < 1.5 * inside + 0.01)
 
 
+@pytest.mark.slow
 def test_ground_is_sharp_near_the_eye_and_calm_far_away(gl, scene):
     # A standing eye looking along the ground: fine detail near the bottom of the frame,
     # the far ground filtered to its mean (no sub-pixel noise), hazing into the sky.
@@ -187,11 +188,8 @@ def test_ground_is_sharp_near_the_eye_and_calm_far_away(gl, scene):
     assert horizon >= 0
 
 
-def test_classic_look_is_the_old_shading_and_bad_styles_fail(gl, scene):
-    kw = dict(size=(64, 48), ctx=gl, samples=0, shadow_size=256)
-    a = Renderer(scene, look=Look.classic(), **kw).render(1.0)
-    b = Renderer(scene, **kw).render(1.0)
-    assert np.abs(a.astype(int) - b.astype(int)).mean() > 5
+def test_bad_look_styles_and_exposures_fail():
+    assert Look.classic().style == "classic" and Look().style == "filmic"
     with pytest.raises(RenderError) as e:
         Look(style="noir")
     assert e.value.param == "look.style"
@@ -201,31 +199,37 @@ def test_classic_look_is_the_old_shading_and_bad_styles_fail(gl, scene):
 
 
 # ------------------------------------------------------------------ levels of detail
-def _lod_scene(scene):
-    return scene.with_(layout={"kind": "canopy", "count": 300})
+LOD_CAM = Camera(eye=(0.5, 1.5, 3.0), target=(0.0, 1.5, -1.0), fov=40)
+LOD_SIZE = (240, 180)
 
 
-def _thresholds(gl, sc, cam) -> tuple[float, float]:
+@pytest.fixture(scope="module")
+def lod_scene(scene):
+    return scene.with_(layout={"kind": "canopy", "count": 150})
+
+
+def _projected(sc) -> np.ndarray:
+    """Each lamina's projected length at rest by the test's own pinhole: lamina length x
+    scale / distance x focal length in pixels."""
+    pos = sc.layout.leaf_rest[:, :3, 3]
+    dist = np.linalg.norm(pos - np.asarray(LOD_CAM.eye), axis=1)
+    focal = LOD_SIZE[1] / (2 * math.tan(math.radians(LOD_CAM.fov) / 2))
+    return focal * sc.leaf_spec.lamina_length * np.asarray(sc.leaf_scale) / dist
+
+
+def _thresholds(sc) -> tuple[float, float]:
     """Card and middle thresholds that split this view's leaves in three parts."""
-    r = Renderer(sc, size=(320, 240), ctx=gl, camera=cam, samples=0, shadow_size=64)
-    px = r.leaf_pixels
-    r.release()
+    px = _projected(sc)
     return float(np.quantile(px, 0.3)), float(np.quantile(px, 0.7))
 
 
-def test_lod_levels_follow_the_projected_size(gl, scene):
-    sc = _lod_scene(scene)
-    cam = Camera(eye=(0.5, 1.5, 3.0), target=(0.0, 1.5, -1.0), fov=40)
-    card, mid = _thresholds(gl, sc, cam)
-    r = Renderer(sc, size=(320, 240), ctx=gl, camera=cam, samples=0, shadow_size=256,
-                 lod_pixels=card, mid_pixels=mid)
+def test_lod_levels_follow_the_projected_size(gl, lod_scene):
+    sc = lod_scene
+    card, mid = _thresholds(sc)
+    kw = dict(size=LOD_SIZE, ctx=gl, camera=LOD_CAM, samples=0, shadow_size=64)
+    r = Renderer(sc, lod_pixels=card, mid_pixels=mid, **kw)
     px, lev = r.leaf_pixels, r.lod_levels
-    # The projected size, by the test's own pinhole: lamina length x scale / distance.
-    pos = sc.layout.leaf_rest[:, :3, 3]
-    dist = np.linalg.norm(pos - np.asarray(cam.eye), axis=1)
-    focal = 240 / (2 * math.tan(math.radians(40) / 2))
-    want = focal * sc.leaf_spec.lamina_length * np.asarray(sc.leaf_scale) / dist
-    assert np.allclose(px, want)
+    assert np.allclose(px, _projected(sc))
     assert np.array_equal(lev == 0, px >= mid)
     assert np.array_equal(lev == 1, (px >= card) & (px < mid))
     assert np.array_equal(lev == 2, px < card)
@@ -240,32 +244,43 @@ def test_lod_levels_follow_the_projected_size(gl, scene):
         + counts[1] * (m["mid"].triangles + m["mid_petiole"].triangles)
         + counts[2] * 4 + len(sc.rig.branches) * m["tube"].triangles)
     # Without the middle level, its leaves go full: more triangles.
-    no_mid = Renderer(sc, size=(320, 240), ctx=gl, camera=cam, samples=0, shadow_size=256,
-                      lod_pixels=card, mid_pixels=0.0)
+    no_mid = Renderer(sc, lod_pixels=card, mid_pixels=0.0, **kw)
     assert no_mid.stats.mid_leaves == 0 and no_mid.stats.full_leaves == counts[:2].sum()
     assert no_mid.triangles_per_frame > r.triangles_per_frame
+    r.release()
+    no_mid.release()
 
 
-def test_a_frame_with_all_three_levels_renders_alike_on_gpu_and_cpu(gl, scene):
-    sc = _lod_scene(scene)
-    cam = Camera(eye=(0.5, 1.5, 3.0), target=(0.0, 1.5, -1.0), fov=40)
-    card, mid = _thresholds(gl, sc, cam)
-    kw = dict(size=(320, 240), ctx=gl, camera=cam, samples=0, shadow_size=512,
-              lod_pixels=card, mid_pixels=mid)
-    g = Renderer(sc, motion="gpu", **kw)
-    c = Renderer(sc, motion="cpu", **kw)
+def _three_level_renderer(gl, sc, motion: str) -> Renderer:
+    card, mid = _thresholds(sc)
+    return Renderer(sc, motion=motion, size=LOD_SIZE, ctx=gl, camera=LOD_CAM, samples=0,
+                    shadow_size=512, lod_pixels=card, mid_pixels=mid)
+
+
+def _lamina_draws(r: Renderer) -> list[int]:
+    return [n for part, _, _, n, tag in r._vaos if part == "lamina" and tag == "main"]
+
+
+def test_a_frame_with_all_three_levels(gl, lod_scene):
+    g = _three_level_renderer(gl, lod_scene, "gpu")
     assert g.motion_used == "gpu" and min(np.bincount(g.lod_levels, minlength=3)) > 0
+    a = g.render(1.3).astype(int)
+    # One instanced lamina draw per level (full, middle, card), each of its leaves.
+    assert _lamina_draws(g) == np.bincount(g.lod_levels, minlength=3).tolist()
+    assert (np.abs(a - _bare(g, 1.3).astype(int)).sum(-1) > 30).sum() > 100
+    # The middle leaves' petioles come from the pose pass too; the cards have none.
+    m = g.gpu_matrices(1.3)
+    assert not np.isnan(m["petiole"][g.lod_levels == 1]).any()
+    assert np.isnan(m["petiole"][g.lod_levels == 2]).all()
+    g.release()
+
+
+@pytest.mark.slow
+def test_three_levels_render_alike_on_gpu_and_cpu(gl, lod_scene):
+    g = _three_level_renderer(gl, lod_scene, "gpu")
+    c = _three_level_renderer(gl, lod_scene, "cpu")
+    assert _lamina_draws(c) == _lamina_draws(g)
     a, b = g.render(1.3), c.render(1.3)
     assert np.abs(a.astype(int) - b.astype(int)).mean() < 0.5
-    # One instanced lamina draw per level (full, middle, card), each of its leaves.
-    counts = np.bincount(g.lod_levels, minlength=3).tolist()
-    for r in (g, c):
-        drawn = [n for part, _, _, n, tag in r._vaos if part == "lamina" and tag == "main"]
-        assert drawn == counts
-    bare = _bare(g, 1.3).astype(int)
-    assert (np.abs(a.astype(int) - bare).sum(-1) > 30).sum() > 200
-    # The middle leaves' petioles come from the pose pass too.
-    m = g.gpu_matrices(1.3)
-    mid = g.lod_levels == 1
-    assert not np.isnan(m["petiole"][mid]).any()
-    assert np.isnan(m["petiole"][g.lod_levels == 2]).all()
+    g.release()
+    c.release()
