@@ -68,6 +68,7 @@ def test_renderer_camera_per_layout():
         from leafwind.render.renderer import Look, scene_bounds
 
         r.look = Look()
+        r.scene = scene
         r.bounds = scene_bounds(scene)
         return r._scene_camera(scene)
 
