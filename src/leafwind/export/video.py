@@ -35,7 +35,7 @@ from leafwind._io import FileSet, atomic_path, check_writable, temp_folder
 from leafwind.errors import ExportError
 
 __all__ = ["FORMATS", "QUALITY_CRF", "FrameSink", "check_output", "check_output_file",
-           "open_sink", "output_format"]
+           "frames_folder", "open_sink", "output_format"]
 
 FORMATS = ("mp4", "gif", "frames")
 QUALITY_CRF = {"draft": 28, "normal": 20, "high": 16}
@@ -413,3 +413,8 @@ def _frames_folder(target: Path) -> Iterator[tuple[Path, Any]]:
         yield tmp, finish
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+#: The frames folder of a render made in pieces (``leafwind render --segments``): the
+#: same temporary folder and the same ``finish(n)`` as a one-piece render's.
+frames_folder = _frames_folder
