@@ -48,7 +48,8 @@ except ImportError:
     _ABORTS = (typer.Abort,)
 
 #: The order ``leafwind --help`` lists the commands in: the main job first.
-COMMAND_ORDER = ("render", "view", "export", "poses", "wind", "mesh", "noise", "scene")
+COMMAND_ORDER = ("render", "view", "export", "poses", "wind", "batch", "mesh", "noise",
+                 "scene")
 
 
 class _OrderedGroup(TyperGroup):
@@ -135,7 +136,10 @@ FLAGS: dict[str, dict[str, str]] = {
              "texture": "--texture"},
     "render": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "size": "--size", "quality": "--quality",
                "motion": "--motion",
-               "poster": "--poster", "output": "--output"},
+               "poster": "--poster", "output": "--output", "segments": "--segments",
+               "executor": "--executor", "address": "--address", "workers": "--workers"},
+    "batch": {"executor": "--executor", "address": "--address", "workers": "--workers",
+              "outdir": "--output"},
     "view": {**_BUDGET_FLAGS, "size": "--size", "quality": "--quality", "motion": "--motion",
              "save_to": "--save-to", "action": "--at", "actions": "--at"},
 }
@@ -169,6 +173,11 @@ class Method(enum.StrEnum):
     sra = "sra"
     spectral = "spectral"
     exact = "exact"
+
+
+class Executor(enum.StrEnum):
+    local = "local"
+    ray = "ray"
 
 
 class Dtype(enum.StrEnum):
@@ -572,6 +581,17 @@ def render_cmd(
     allow_outside_output: Annotated[bool, typer.Option(
         "--allow-outside-output",
         help="Let the scene's [output] path lie outside the scene file's folder.")] = False,
+    segments: Annotated[int | None, typer.Option(
+        help="Split the frames into this many ranges rendered in parallel (an mp4 or a "
+             "frames folder; docs/cluster.md).")] = None,
+    executor: Annotated[Executor, typer.Option(
+        help="With --segments: local (processes here) or ray (a Ray cluster).")
+    ] = Executor.local,
+    address: Annotated[str | None, typer.Option(
+        help="With --executor ray: auto or ray://HOST:PORT (default: RAY_ADDRESS, else a "
+             "local Ray instance).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="With --segments: ranges at once (default: the cores).")] = None,
     max_memory: Annotated[str | None, typer.Option(help=MAX_MEMORY_HELP)] = None,
     max_leaf_frames: Annotated[str | None, typer.Option(help=MAX_LEAF_FRAMES_HELP)] = None,
 ) -> None:
@@ -583,11 +603,48 @@ def render_cmd(
     """
     from leafwind.render.cli_support import run_render
 
+    split = {}
+    if segments is not None or executor is not Executor.local or address or workers:
+        split = {"segments": segments, "executor": executor.value, "address": address,
+                 "workers": workers}
     for line in run_render(scene=scene, output=output, duration=duration, fps=fps, size=size,
                            seed=seed, quality=quality.value, motion=motion.value,
                            poster=poster, allow_outside_output=allow_outside_output,
-                           max_memory=max_memory, max_leaf_frames=max_leaf_frames):
+                           max_memory=max_memory, max_leaf_frames=max_leaf_frames, **split):
         typer.echo(line)
+
+
+# --------------------------------------------------------------------- batch
+@app.command("batch")
+def batch_cmd(
+    plan: Annotated[Path, typer.Argument(metavar="PLAN", help="Batch plan (.toml).")],
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Output folder (default: the plan's name beside it, "
+                               "e.g. sweep/ for sweep.toml).")] = None,
+    executor: Annotated[Executor, typer.Option(
+        help="local (a pool of processes here) or ray (a Ray cluster).")] = Executor.local,
+    address: Annotated[str | None, typer.Option(
+        help="With --executor ray: auto or ray://HOST:PORT (default: RAY_ADDRESS, else a "
+             "local Ray instance).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Jobs at once (default: the cores, or what the cluster fits, over "
+             "resources.num_cpus).")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Redo the jobs the manifest records as done.")] = False,
+) -> None:
+    """Run a plan: a base scene, a sweep of scene keys, the outputs of each job.
+
+    Each job's outputs go to OUTDIR/<job id>/, and OUTDIR/manifest.jsonl records every
+    job (parameters, status, files with size and SHA-256, time, worker). A rerun skips
+    the jobs whose files match the manifest. Exit status 3 when some job failed (after
+    its retries); docs/cluster.md.
+    """
+    from leafwind.batch.cli_support import run_batch
+
+    code = run_batch(plan, output=output, executor=executor.value, address=address,
+                     workers=workers, force=force)
+    if code:
+        raise typer.Exit(code)
 
 
 # ---------------------------------------------------------------------- view
@@ -635,7 +692,7 @@ def main(argv: list[str] | None = None) -> int:
 
     0: done; 1: bad input (a :class:`LeafwindError`, a usage error, a file the system
     refused), one line on stderr; 2: an internal error (a bug), one line, the traceback
-    with ``--debug``; 130 (or 128 + the signal): interrupted. numpy's RuntimeWarnings are
+    with ``--debug``; 3: ``batch`` ran, and some of its jobs failed; 130 (or 128 + the signal): interrupted. numpy's RuntimeWarnings are
     shown only with ``--debug``.
     """
     _Run.command, _Run.debug = None, False

@@ -228,7 +228,9 @@ class RayExecutor:
             try:
                 out.append((by[ref], ray.get(ref), None))
             except Exception as exc:  # the worker died past its retries, or was cancelled
-                out.append((by[ref], None, f"{type(exc).__name__}: {_one(exc)}"))
+                cause = getattr(exc, "cause", None)  # a RayTaskError: the task's own error
+                shown = cause if isinstance(cause, BaseException) else exc
+                out.append((by[ref], None, f"{type(shown).__name__}: {_one(shown)}"))
         return out
 
     def cancel(self, tasks: list[Task]) -> None:

@@ -355,6 +355,10 @@ def load_plan(path: str | os.PathLike[str] | None = None, *, text: str | None = 
     outputs = _check_outputs(data.get("outputs"), source)
     base_scene, scene_dir, scene_source = _scene_source(data, base, source)
     settings = _settings(data, source)
+    mp4 = any(Path(o).suffix.lower() in (".mp4", ".m4v", ".mov") for o in outputs)
+    if mp4 and "size" in settings and (settings["size"][0] % 2 or settings["size"][1] % 2):
+        raise _err(source, "size", value=data["size"],
+                   allowed="an even width and height for an mp4 output (yuv420p)")
     sweep = data.get("sweep", {})
     if not isinstance(sweep, dict):
         raise _err(source, "sweep", value=sweep, allowed="a table ([sweep])")

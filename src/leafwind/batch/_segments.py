@@ -71,11 +71,12 @@ def render_range(spec: dict[str, Any], stage: str, index: int, start: int, stop:
     fps, size = float(cfg.fps), (int(cfg.output.width), int(cfg.output.height))
     samples, shadow, detail = QUALITY[spec["quality"]]
     root = Path(stage)
-    name = f"seg_{index:04d}" + (".mp4" if spec["format"] == "mp4" else "/")
+    # A str: Path() would drop the "/" that asks for a folder of frames.
+    name = str(root / f"seg_{index:04d}") + (".mp4" if spec["format"] == "mp4" else "/")
     r = Renderer(scene, size=size, samples=samples, shadow_size=shadow, detail=detail,
                  motion=spec["motion"])
     try:
-        with open_sink(str(root / name), size, fps, quality=spec["quality"]) as sink:
+        with open_sink(name, size, fps, quality=spec["quality"]) as sink:
             for i in range(start, stop):
                 frame = r.render(i / fps)
                 if i == poster_frame:

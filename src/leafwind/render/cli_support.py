@@ -80,9 +80,14 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
                fps: float | None, size: str | None, seed: int | None, quality: str,
                motion: str, poster: Path | None,
                allow_outside_output: bool = False, max_memory: str | None = None,
-               max_leaf_frames: str | int | None = None) -> list[str]:
+               max_leaf_frames: str | int | None = None, segments: int | None = None,
+               executor: str = "local", address: str | None = None,
+               workers: int | None = None) -> list[str]:
     """Render and return the lines to print; raises LeafwindError on bad input (past the
-    memory or work budget too, naming ``--max-memory`` / ``--max-leaf-frames``)."""
+    memory or work budget too, naming ``--max-memory`` / ``--max-leaf-frames``).
+
+    ``segments`` splits the frames into ranges rendered in parallel on ``executor``
+    (:func:`leafwind.batch.render_segments`)."""
     from leafwind._budget import MAX_LEAF_FRAMES, memory_budget, parse_count
     from leafwind._text import plural
     from leafwind.export.video import check_output
@@ -100,6 +105,17 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
         sc = sc.with_(seed=seed)
     out = output if output is not None else check_scene_render(
         sc, scene, probe=True, allow_outside=allow_outside_output)
+    if segments is None and (executor != "local" or address is not None
+                             or workers is not None):
+        from leafwind.errors import RenderError
+
+        raise RenderError("give it with --executor, --address or --workers (they say where "
+                          "the frame ranges render)", param="segments")
+    if segments is not None:
+        return _run_segments(sc, out, segments=segments, executor=executor, address=address,
+                             workers=workers, duration=duration, fps=fps, size=dims,
+                             quality=quality, motion=motion, poster=poster,
+                             max_memory=budget, max_leaf_frames=work)
     job = prepare_render(sc, out, duration=duration, fps=fps, size=dims, quality=quality,
                          motion=motion, poster=poster, max_memory=budget,
                          max_leaf_frames=work)
@@ -113,6 +129,20 @@ def run_render(*, scene: Path | None, output: Path | str | None, duration: float
     lines.append(f"wrote {out} ({plural(n, 'frame')}, "
                  f"{res.size[0]}x{res.size[1]}, {res.fps:g} fps) in {res.seconds:.1f} s "
                  f"({job.frames / res.seconds:.1f} fps)")
+    if res.poster is not None:
+        lines.append(f"wrote {res.poster}")
+    return lines
+
+
+def _run_segments(scene: object, out: Path | str, **options: object) -> list[str]:
+    from leafwind._text import plural
+    from leafwind.batch import render_segments
+
+    with progress_bar("segments") as progress:
+        res = render_segments(scene, out, progress=progress, **options)  # type: ignore[arg-type]
+    lines = [f"wrote {out} ({plural(res.frames, 'frame')}, {res.size[0]}x{res.size[1]}, "
+             f"{res.fps:g} fps; {plural(res.segments, 'segment')} on {res.executor}) in "
+             f"{res.seconds:.1f} s"]
     if res.poster is not None:
         lines.append(f"wrote {res.poster}")
     return lines
