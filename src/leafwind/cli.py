@@ -692,8 +692,8 @@ def main(argv: list[str] | None = None) -> int:
 
     0: done; 1: bad input (a :class:`LeafwindError`, a usage error, a file the system
     refused), one line on stderr; 2: an internal error (a bug), one line, the traceback
-    with ``--debug``; 3: ``batch`` ran, and some of its jobs failed; 130 (or 128 + the signal): interrupted. numpy's RuntimeWarnings are
-    shown only with ``--debug``.
+    with ``--debug``; 3: ``batch`` ran, and some of its jobs failed; 130 (or 128 + the
+    signal): interrupted. numpy's RuntimeWarnings are shown only with ``--debug``.
     """
     _Run.command, _Run.debug = None, False
     with _warnings_as_lines():

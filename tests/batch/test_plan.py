@@ -75,7 +75,7 @@ def test_odd_size_for_mp4_names_size():
 def test_a_scene_error_of_the_base_names_its_file(tmp_path):
     base = tmp_path / "base.toml"
     base.write_text("[wind]\nspeed = -1\n")
-    (tmp_path / "plan.toml").write_text(f'scene = "base.toml"\noutputs = ["p.npz"]\n')
+    (tmp_path / "plan.toml").write_text('scene = "base.toml"\noutputs = ["p.npz"]\n')
     with pytest.raises(ConfigError) as e:
         load_plan(tmp_path / "plan.toml")
     assert "base.toml: wind.speed must be ≥ 0" in str(e.value)

@@ -128,6 +128,8 @@ def _timestamps(path: Path) -> list[float]:
     return [float(t) for t in re.findall(r"pts_time:\s*([-\d.]+)", err)]
 
 
+@pytest.mark.slow  # ~8 s here: a 256x144 encode (at 64x36 the one-piece encode itself
+# is only ~42 dB from its frames, so 45 dB between two encodes needs more pixels)
 def test_split_mp4_matches_one_piece(ray_local, tmp_path):
     """4 closed-GOP segments joined without re-encoding: every frame at its time, the
     pixels within encoder noise of the one-piece encode (PSNR ≥ 45 dB)."""

@@ -101,7 +101,7 @@ def _locked(outdir: Path) -> Any:
     """One batch at a time in an output folder (an advisory lock on ``OUTDIR/.lock``)."""
     import fcntl
 
-    fh = open(outdir / ".lock", "a+")  # noqa: SIM115 - held for the block
+    fh = open(outdir / ".lock", "a+")
     try:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
