@@ -81,14 +81,18 @@ def test_a_scene_error_of_the_base_names_its_file(tmp_path):
     assert "base.toml: wind.speed must be ≥ 0" in str(e.value)
 
 
-def test_job_scene_reproduces_alone(tmp_path):
-    """A job's scene is a whole scene file: written and read back, it is the job's."""
-    from leafwind.batch._plan import job_scene
+@pytest.mark.parametrize("sweep", ['"motion.x.beta" = [1.5]',
+                                   '"layout.kind" = ["canopy"]\n"layout.count" = [30]'])
+def test_job_scene_reproduces_alone(sweep):
+    """A job's scene.toml is its whole scene: read back, it is the job's, keys left unset
+    included (a canopy without a camera is still framed on its bounds)."""
+    from leafwind.batch import job_scene, job_scene_text
     from leafwind.scene.config import load_scene_config
-    from leafwind.scene.toml_writer import scene_toml
 
-    job = load_plan(text=plan_text(sweep='"motion.x.beta" = [1.5]')).jobs[0]
+    job = load_plan(text=plan_text(sweep=sweep)).jobs[0]
     cfg = job_scene(job).config
-    assert load_scene_config(text=scene_toml(cfg)) == cfg
-    assert cfg.motion.x.beta == 1.5
+    back = load_scene_config(text=job_scene_text(job))
+    assert back == cfg and back.model_fields_set == cfg.model_fields_set
+    assert ("camera" in back.model_fields_set) == (cfg.layout.kind == "single")
+    assert cfg.motion.x.beta == (1.5 if "beta" in sweep else None)
     json.dumps(job.to_dict())  # plain data, for any worker

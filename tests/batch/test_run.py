@@ -78,6 +78,12 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
     res = run_plan(load_plan(plan), out, executor="ray")
     assert (res.done, res.skipped, res.ok) == (0, 6, True)
 
+    # One job alone, from its folder's scene.toml: the same clip, byte for byte.
+    job = out / "seed=1,wind.preset=breeze"
+    assert main(["render", str(job / "scene.toml"), "-o", str(tmp_path / "again.mp4"),
+                 "--quality", "draft"]) == 0
+    assert _sha(tmp_path / "again.mp4") == _sha(job / "clip.mp4")
+
     # A changed file is no longer the manifest's: that job (only) is redone.
     clip = out / "seed=0,wind.preset=breeze" / "clip.mp4"
     clip.write_bytes(clip.read_bytes()[:-1] + b"\0")

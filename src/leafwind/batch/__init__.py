@@ -14,10 +14,11 @@ executor is asked for (``pip install 'leafwind[cluster]'``).
 
 from leafwind.batch._executors import EXECUTORS, LocalExecutor, RayExecutor, make_executor
 from leafwind.batch._manifest import Manifest, read_manifest
-from leafwind.batch._plan import Job, Plan, Resources, load_plan
+from leafwind.batch._plan import Job, Plan, Resources, job_scene, job_scene_text, load_plan
 from leafwind.batch._run import BatchProgress, BatchResult, run_plan
 from leafwind.batch._segments import SegmentResult, render_segments
 
 __all__ = ["EXECUTORS", "BatchProgress", "BatchResult", "Job", "LocalExecutor", "Manifest",
-           "Plan", "RayExecutor", "Resources", "SegmentResult", "load_plan", "make_executor",
+           "Plan", "RayExecutor", "Resources", "SegmentResult", "job_scene", "job_scene_text",
+           "load_plan", "make_executor",
            "read_manifest", "render_segments", "run_plan"]

@@ -59,12 +59,11 @@ def file_entry(root: Path, name: str) -> dict[str, Any]:
 
 
 def _make_outputs(job: dict[str, Any], folder: Path) -> None:
-    from leafwind.batch._plan import JOB_SCENE, Job, job_scene, output_kind
-    from leafwind.scene.toml_writer import scene_toml
+    from leafwind.batch._plan import JOB_SCENE, Job, job_scene, job_scene_text, output_kind
 
     j = Job(**{**job, "outputs": tuple(job["outputs"])})
     scene = job_scene(j)
-    (folder / JOB_SCENE).write_text(scene_toml(scene.config), "utf-8")
+    (folder / JOB_SCENE).write_text(job_scene_text(j), "utf-8")
     poster = next((o for o in j.outputs if output_kind(o) == "poster"), None)
     videos = [o for o in j.outputs if output_kind(o) in ("video", "frames")]
     if videos or poster is not None:

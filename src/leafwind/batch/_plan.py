@@ -23,7 +23,7 @@ from pydantic import BaseModel
 
 from leafwind.errors import ConfigError, LeafwindError
 
-__all__ = ["OUTPUT_KINDS", "Job", "Plan", "load_plan"]
+__all__ = ["OUTPUT_KINDS", "Job", "Plan", "job_scene", "job_scene_text", "load_plan"]
 
 #: The output a file name asks for, by its suffix (a name ending in ``/``: a folder of PNG
 #: frames; ``.png``: the poster, the middle frame).
@@ -480,6 +480,27 @@ def _job_scene(base: dict[str, Any], params: dict[str, Any], settings: dict[str,
         raise ConfigError(exc.message, param=shown, source=source,
                           **({} if exc.message else fields)) from None
     return cfg.model_dump(mode="json", exclude_unset=True)
+
+
+def job_scene_text(job: Job) -> str:
+    """The job's scene as a scene file (its folder's ``scene.toml``): the keys the job's
+    scene sets, and only those, so that a scene left to frame itself (no ``[camera]``)
+    still does when the file is rendered alone."""
+    from leafwind.scene.toml_writer import _HEADER, _value
+
+    def table(data: dict[str, Any], path: list[str], out: list[str]) -> None:
+        scalars = [f"{k} = {_value('.'.join([*path, k]), v)}" for k, v in data.items()
+                   if not isinstance(v, dict) and v is not None]
+        subs = [(k, v) for k, v in data.items() if isinstance(v, dict)]
+        if path and (scalars or not subs):
+            out.append(f"\n[{'.'.join(path)}]")
+        out.extend(scalars)
+        for k, v in subs:
+            table(v, [*path, k], out)
+
+    lines: list[str] = [f"# job {job.id} of a leafwind batch plan"]
+    table(job.scene, [], lines)
+    return _HEADER + "\n".join(lines) + "\n"
 
 
 def job_scene(job: Job) -> Any:
