@@ -96,3 +96,13 @@ def test_job_scene_reproduces_alone(sweep):
     assert ("camera" in back.model_fields_set) == (cfg.layout.kind == "single")
     assert cfg.motion.x.beta == (1.5 if "beta" in sweep else None)
     json.dumps(job.to_dict())  # plain data, for any worker
+
+
+def test_the_example_plan_loads():
+    from pathlib import Path
+
+    plan = load_plan(Path(__file__).resolve().parents[2] / "examples" / "batch" / "sweep.toml")
+    assert len(plan) == 9
+    assert plan.jobs[0].id == "seed=0,wind.preset=gentle-breeze"
+    assert {o for o in plan.jobs[0].outputs} == {"clip.mp4", "poster.png", "poses.npz",
+                                                 "scene.glb"}
