@@ -175,9 +175,12 @@ class RayExecutor:
     def start(self) -> None:
         ray = _ray()
         if not ray.is_initialized():
-            kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                  "configure_logging": False, **self.init_kwargs}
             address = self.address or os.environ.get("RAY_ADDRESS") or None
+            # Ray Client (ray://) takes none of a local driver's settings.
+            kw: dict[str, Any] = {} if str(address or "").startswith("ray://") else {
+                "include_dashboard": False, "log_to_driver": False,
+                "configure_logging": False}
+            kw.update(self.init_kwargs)
             try:
                 ray.init(address=address, **kw)
             except (ConnectionError, RuntimeError, ValueError) as exc:
