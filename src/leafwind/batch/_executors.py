@@ -256,6 +256,28 @@ def _one(exc: BaseException) -> str:
     return text if len(text) <= 300 else text[:297] + "..."
 
 
+def _probe(address: str | None, timeout: float = 3.0) -> None:
+    """Refuse a ``HOST:PORT`` (or ``ray://HOST:PORT``) where nothing listens, at once:
+    ``ray.init`` would retry for minutes."""
+    import socket
+
+    if not address or address == "auto":
+        return
+    text = address.removeprefix("ray://")
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ExecutorError(param="address", value=address,
+                            allowed="auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ExecutorError(param="address", value=address,
+                            allowed=f"the address of a running Ray cluster (nothing answers "
+                                    f"there: {exc.strerror or exc}); start one with "
+                                    f"`ray start --head`") from None
+
+
 def make_executor(name: str = "local", *, address: str | None = None,
                   workers: int | None = None, num_cpus: float = 1.0,
                   num_gpus: float | str = "auto", max_retries: int = 2) -> Any:
@@ -272,5 +294,6 @@ def make_executor(name: str = "local", *, address: str | None = None,
                                 allowed="only with the ray executor (--executor ray)")
         return LocalExecutor(workers, num_cpus=num_cpus)
     _ray()  # the install line now, before any work
+    _probe(address)
     return RayExecutor(address, workers=workers, num_cpus=num_cpus, num_gpus=num_gpus,
                        max_retries=max_retries)

@@ -67,6 +67,7 @@ def run_batch(plan: Path, *, output: Path | None, executor: str, address: str | 
     ex = make_executor(executor, address=address, workers=workers, num_cpus=res.num_cpus,
                        num_gpus=res.num_gpus, max_retries=res.retries)
     t0 = time.perf_counter()
+    ex.start()  # a cluster that is not there fails now, before anything is written
     with batch_progress() as progress:
         result = run_plan(p, outdir, executor=ex, force=force, progress=progress)
     result.seconds = time.perf_counter() - t0
