@@ -22,6 +22,10 @@ __all__ = ["BatchProgress", "BatchResult", "run_plan"]
 
 #: How often (s) the runner looks at the executor when nothing has finished.
 _POLL = 0.2
+#: Up to this many jobs the manifest is rewritten after every job; past it, at most every
+#: 2 s (and at the end, and on Ctrl-C), so that a huge plan does not spend its time
+#: rewriting its manifest.
+_EVERY_JOB = 5000
 
 
 @dataclass(frozen=True)
@@ -201,6 +205,7 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
                                    time.perf_counter() - t0))
 
     retries = plan.resources.retries
+    wrote = time.perf_counter()
     try:
         if queue:
             ex.start()
@@ -236,7 +241,9 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
                              seconds=None if value is None else round(value["seconds"], 3),
                              finished=_now(), executor=result.executor)
                     result.failed[job.id] = str(error)
-                manifest.write()
+                if len(manifest) < _EVERY_JOB or time.perf_counter() - wrote > 2.0:
+                    manifest.write()
+                    wrote = time.perf_counter()
                 report()
     except BaseException:
         _stop(ex, inflight)
@@ -248,6 +255,7 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
         raise
     else:
         ex.close()
+    manifest.write()
     shutil.rmtree(out / PARTIAL, ignore_errors=True)
     result.seconds = time.perf_counter() - t0
     return result
