@@ -40,7 +40,7 @@ def _check_whole(out, n):
         assert {"clip.mp4", "poses.npz", "scene.toml"} <= {p.name for p in folder.iterdir()}
     for k in done:
         for o in records[k]["outputs"]:
-            assert (out / k / o["path"]).stat().st_size == o["bytes"]
+            assert (out / k / o["path"]).stat().st_size == o["size"]
     return done
 
 

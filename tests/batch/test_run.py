@@ -46,12 +46,12 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
             assert len(r["errors"]) == 2 and "in the way" in r["error"]
             continue
         assert r["status"] == "done" and r["attempts"] == 1 and r["worker"]
-        assert r["seconds"] > 0
+        assert r["wall_time"] > 0
         names = {o["path"]: o for o in r["outputs"]}
         assert {"clip.mp4", "poses.npz", "scene.toml"} <= set(names)
         for name, o in names.items():
             f = out / r["id"] / name
-            assert f.stat().st_size == o["bytes"] and _sha(f) == o["sha256"]
+            assert f.stat().st_size == o["size"] and _sha(f) == o["sha256"]
     assert not (out / ".partial").exists()
 
     # Each job's parameters reached its scene: its poses are those of that scene.

@@ -41,7 +41,7 @@ def _sha256(path: Path) -> str:
 
 def file_entry(root: Path, name: str) -> dict[str, Any]:
     """The manifest's record of one output, ``name`` relative to the job folder ``root``:
-    ``{"path", "bytes", "sha256"}``; a folder (``frames/``) is one record whose
+    ``{"path", "size", "sha256"}``; a folder (``frames/``) is one record whose
     ``sha256`` hashes the sorted list of its files' names and hashes, with ``files``
     their count."""
     p = root / name
@@ -53,9 +53,9 @@ def file_entry(root: Path, name: str) -> dict[str, Any]:
                 listing.append(f"{f.relative_to(p).as_posix()} {_sha256(f)}\n")
                 total += f.stat().st_size
         digest = hashlib.sha256("".join(listing).encode()).hexdigest()
-        return {"path": name.rstrip("/") + "/", "bytes": total, "sha256": digest,
+        return {"path": name.rstrip("/") + "/", "size": total, "sha256": digest,
                 "files": len(listing)}
-    return {"path": name, "bytes": p.stat().st_size, "sha256": _sha256(p)}
+    return {"path": name, "size": p.stat().st_size, "sha256": _sha256(p)}
 
 
 def _make_outputs(job: dict[str, Any], folder: Path) -> None:

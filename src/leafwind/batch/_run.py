@@ -89,13 +89,13 @@ def outputs_match(entry: dict[str, Any], job: Job, outdir: Path) -> bool:
         p = root / str(r.get("path", ""))
         if not (p.is_dir() if str(r.get("path", "")).endswith("/") else p.is_file()):
             return False
-        if p.is_file() and p.stat().st_size != r.get("bytes"):
+        if p.is_file() and p.stat().st_size != r.get("size"):
             return False
         try:
             got = file_entry(root, r["path"])
         except OSError:
             return False
-        if got["sha256"] != r.get("sha256") or got["bytes"] != r.get("bytes"):
+        if got["sha256"] != r.get("sha256") or got["size"] != r.get("size"):
             return False
     return True
 
@@ -185,9 +185,9 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
             manifest.entries[job.id] = prev
             result.skipped += 1
             continue
-        manifest.entries[job.id] = {"id": job.id, "index": job.index, "params": job.params,
+        manifest.entries[job.id] = {"id": job.id, "index": job.index, "parameters": job.params,
                                     "status": "pending", "spec": job.spec,
-                                    "outputs": [], "seconds": None, "worker": None,
+                                    "outputs": [], "wall_time": None, "worker": None,
                                     "attempts": 0, "error": None}
         todo.append(job)
     for k, e in old.entries.items():  # jobs of an earlier plan stay recorded
@@ -226,7 +226,7 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
                 e["attempts"] = attempts[job.id]
                 if ok:
                     e.update(status="done", outputs=value["outputs"],
-                             seconds=round(value["seconds"], 3), worker=value["worker"],
+                             wall_time=round(value["seconds"], 3), worker=value["worker"],
                              error=None, finished=_now(), executor=result.executor)
                     if errors.get(job.id):
                         e["errors"] = errors[job.id]
@@ -238,7 +238,7 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
                         continue
                     e.update(status="failed", error=str(error), errors=errors[job.id],
                              worker=None if value is None else value.get("worker"),
-                             seconds=None if value is None else round(value["seconds"], 3),
+                             wall_time=None if value is None else round(value["seconds"], 3),
                              finished=_now(), executor=result.executor)
                     result.failed[job.id] = str(error)
                 if len(manifest) < _EVERY_JOB or time.perf_counter() - wrote > 2.0:
