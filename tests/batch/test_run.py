@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from leafwind.batch import load_plan, read_manifest, render_segments, run_plan
 from leafwind.cli import main
@@ -134,8 +133,8 @@ def _timestamps(path: Path) -> list[float]:
     return [float(t) for t in re.findall(r"pts_time:\s*([-\d.]+)", err)]
 
 
-@pytest.mark.slow  # ~8 s here: a 256x144 encode (at 64x36 the one-piece encode itself
-# is only ~42 dB from its frames, so 45 dB between two encodes needs more pixels)
+# 256x144 (~6 s here): at 64x36 a one-piece encode is itself only ~42 dB from its frames,
+# so 45 dB between two encodes needs more pixels.
 def test_split_mp4_matches_one_piece(ray_local, tmp_path):
     """4 closed-GOP segments joined without re-encoding: every frame at its time, the
     pixels within encoder noise of the one-piece encode (PSNR ≥ 45 dB)."""
