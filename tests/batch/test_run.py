@@ -23,7 +23,8 @@ def _sha(p: Path) -> str:
 
 def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, capsys):
     plan = tmp_path / "sweep.toml"
-    plan.write_text(plan_text(sweep=SWEEP, extra="[resources]\nretries = 1"))
+    plan.write_text(plan_text(sweep=SWEEP, extra="[resources]\nretries = 1",
+                              outputs='["clip.mp4", "frames/", "poster.png", "poses.npz"]'))
     out = tmp_path / "sweep"
     out.mkdir()
     blocked = "seed=1,wind.preset=gale"
@@ -47,9 +48,13 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
         assert r["status"] == "done" and r["attempts"] == 1 and r["worker"]
         assert r["wall_time"] > 0
         names = {o["path"]: o for o in r["outputs"]}
-        assert {"clip.mp4", "poses.npz", "scene.toml"} <= set(names)
+        assert set(names) == {"clip.mp4", "frames/", "poster.png", "poses.npz", "scene.toml"}
+        assert names["frames/"]["files"] == 2
         for name, o in names.items():
             f = out / r["id"] / name
+            if name.endswith("/"):
+                assert sum(p.stat().st_size for p in f.iterdir()) == o["size"]
+                continue
             assert f.stat().st_size == o["size"] and _sha(f) == o["sha256"]
     assert not (out / ".partial").exists()
 
@@ -86,9 +91,22 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
     # A changed file is no longer the manifest's: that job (only) is redone.
     clip = out / "seed=0,wind.preset=breeze" / "clip.mp4"
     clip.write_bytes(clip.read_bytes()[:-1] + b"\0")
+    # ... and so is one whose frames folder lost a frame.
+    (out / "seed=2,wind.preset=gale" / "frames" / "frame_00001.png").unlink()
     res = run_plan(load_plan(plan), out, executor="ray")
-    assert (res.done, res.skipped) == (1, 5)
+    assert (res.done, res.skipped) == (2, 4)
     assert _sha(clip) == read_manifest(out)["seed=0,wind.preset=breeze"]["outputs"][0]["sha256"]
+    assert (out / "seed=2,wind.preset=gale" / "frames" / "frame_00001.png").is_file()
+    # --force redoes the plan's jobs; a smaller plan into the same folder keeps the
+    # other jobs' records
+    one = load_plan(text=plan_text(sweep='seed = [0]\n"wind.preset" = ["breeze"]',
+                                   outputs='["clip.mp4", "frames/", "poster.png", '
+                                           '"poses.npz"]'))
+    res = run_plan(one, out, executor="ray", force=True)
+    assert (res.done, res.skipped) == (1, 0)
+    m = read_manifest(out)
+    assert len(m) == 6
+    assert m["seed=0,wind.preset=breeze"]["finished"] > before["seed=0,wind.preset=breeze"]
 
 
 def test_split_frames_are_the_same_bytes(ray_local, tmp_path):

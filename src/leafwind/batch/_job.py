@@ -70,7 +70,9 @@ def _make_outputs(job: dict[str, Any], folder: Path) -> None:
         from leafwind.render.job import render_video
 
         for i, o in enumerate(videos):
-            render_video(scene, str(folder / o), quality=j.quality, motion=j.motion,
+            # A str ending in "/" for frames: Path() would drop the slash.
+            target = str(folder / o) + ("/" if o.endswith("/") else "")
+            render_video(scene, target, quality=j.quality, motion=j.motion,
                          poster=None if i or poster is None else str(folder / poster))
         if not videos and poster is not None:
             _poster_only(scene, folder / poster, j)
