@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-from tests.conftest import wait_for
 
 from leafwind.batch import load_plan, read_manifest, run_plan
 
@@ -64,7 +63,7 @@ def test_ctrl_c_on_ray(ray_local, tmp_path):
 
 
 @pytest.mark.parametrize("rerun", [False, pytest.param(True, marks=pytest.mark.slow)])
-def test_ctrl_c_leaves_the_manifest_whole(tmp_path, rerun):
+def test_ctrl_c_leaves_the_manifest_whole(tmp_path, rerun, poll):
     """The CLI in its own process, the local executor, a real SIGINT."""
     plan = tmp_path / "plan.toml"
     plan.write_text(plan_text(sweep="seed = [0, 1, 2, 3]"))
@@ -73,7 +72,7 @@ def test_ctrl_c_leaves_the_manifest_whole(tmp_path, rerun):
     proc = subprocess.Popen([sys.executable, "-m", "leafwind", "batch", str(plan), "-o",
                              str(out), "--workers", "1"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
-    wait_for(lambda: any(r["status"] == "done" for r in _records(out / "manifest.jsonl")),
+    poll(lambda: any(r["status"] == "done" for r in _records(out / "manifest.jsonl")),
              what="a job done", proc=proc, timeout=120)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
