@@ -46,6 +46,7 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
             assert len(r["errors"]) == 2 and "in the way" in r["error"]
             continue
         assert r["status"] == "done" and r["attempts"] == 1 and r["worker"]
+        assert r["settings"] == {"quality": "draft", "motion": "gpu", "texture_size": 512}
         assert r["wall_time"] > 0
         names = {o["path"]: o for o in r["outputs"]}
         assert set(names) == {"clip.mp4", "frames/", "poster.png", "poses.npz", "scene.toml"}

@@ -155,6 +155,12 @@ class RayExecutor:
         Ray's retries of a task whose worker died.
     init_kwargs : dict, optional
         More keywords for ``ray.init`` (``num_cpus`` of a local instance, ...).
+
+    References
+    ----------
+    P. Moritz, R. Nishihara, S. Wang et al., "Ray: A Distributed Framework for Emerging
+    AI Applications", OSDI 2018: the task model (stateless remote functions, scheduled by
+    their resource demands, re-executed when a worker fails) this executor relies on.
     """
 
     name = "ray"

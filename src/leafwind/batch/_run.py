@@ -187,6 +187,9 @@ def _run(plan: Plan, out: Path, ex: Any, force: bool,
             continue
         manifest.entries[job.id] = {"id": job.id, "index": job.index, "parameters": job.params,
                                     "status": "pending", "spec": job.spec,
+                                    "settings": {"quality": job.quality,
+                                                 "motion": job.motion,
+                                                 "texture_size": job.texture_size},
                                     "outputs": [], "wall_time": None, "worker": None,
                                     "attempts": 0, "error": None}
         todo.append(job)
