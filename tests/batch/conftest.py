@@ -1,5 +1,6 @@
 """One local Ray instance for the batch tests that use the ray executor: started once,
-on the first test that asks for it, and shut down when the session ends."""
+on the first test that asks for it, and shut down when this folder's tests are done (so
+its processes do not idle beside the rest of the suite)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "single-leaf.toml"
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def ray_local():
     import ray  # in the dev extra: a missing Ray fails these tests, it never skips them
 

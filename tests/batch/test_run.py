@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from leafwind.batch import load_plan, read_manifest, render_segments, run_plan
 from leafwind.cli import main
@@ -24,7 +25,7 @@ def _sha(p: Path) -> str:
 def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, capsys):
     plan = tmp_path / "sweep.toml"
     plan.write_text(plan_text(sweep=SWEEP, extra="[resources]\nretries = 1",
-                              outputs='["clip.mp4", "frames/", "poster.png", "poses.npz"]'))
+                              outputs='["clip.mp4", "poster.png", "poses.npz"]'))
     out = tmp_path / "sweep"
     out.mkdir()
     blocked = "seed=1,wind.preset=gale"
@@ -49,13 +50,9 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
         assert r["settings"] == {"quality": "draft", "motion": "gpu", "texture_size": 512}
         assert r["wall_time"] > 0
         names = {o["path"]: o for o in r["outputs"]}
-        assert set(names) == {"clip.mp4", "frames/", "poster.png", "poses.npz", "scene.toml"}
-        assert names["frames/"]["files"] == 2
+        assert set(names) == {"clip.mp4", "poster.png", "poses.npz", "scene.toml"}
         for name, o in names.items():
             f = out / r["id"] / name
-            if name.endswith("/"):
-                assert sum(p.stat().st_size for p in f.iterdir()) == o["size"]
-                continue
             assert f.stat().st_size == o["size"] and _sha(f) == o["sha256"]
     assert not (out / ".partial").exists()
 
@@ -89,25 +86,33 @@ def test_six_jobs_on_ray_manifest_failure_retry_resume(ray_local, tmp_path, caps
                  "--quality", "draft"]) == 0
     assert _sha(tmp_path / "again.mp4") == _sha(job / "clip.mp4")
 
-    # A changed file is no longer the manifest's: that job (only) is redone.
-    clip = out / "seed=0,wind.preset=breeze" / "clip.mp4"
+
+@pytest.mark.slow  # the six-job test above covers resume in make test
+def test_resume_checks_every_hash_and_force_redoes(ray_local, tmp_path):
+    """A changed file, or a frames folder that lost a frame, is no longer the manifest's:
+    that job (only) is redone; --force redoes the plan's jobs, and a smaller plan into
+    the same folder keeps the other jobs' records."""
+    outputs = '["clip.mp4", "frames/", "poses.npz"]'
+    plan = load_plan(text=plan_text(sweep="seed = [0, 1, 2]", outputs=outputs))
+    out = tmp_path / "out"
+    assert run_plan(plan, out, executor="ray").done == 3
+    first = {r["id"]: r for r in read_manifest(out)}
+    rec = first["seed=0"]
+    frames = {o["path"]: o for o in rec["outputs"]}["frames/"]
+    assert frames["files"] == 2
+    assert frames["size"] == sum(p.stat().st_size for p in (out / "seed=0" / "frames").iterdir())
+    clip = out / "seed=0" / "clip.mp4"
     clip.write_bytes(clip.read_bytes()[:-1] + b"\0")
-    # ... and so is one whose frames folder lost a frame.
-    (out / "seed=2,wind.preset=gale" / "frames" / "frame_00001.png").unlink()
-    res = run_plan(load_plan(plan), out, executor="ray")
-    assert (res.done, res.skipped) == (2, 4)
-    assert _sha(clip) == read_manifest(out)["seed=0,wind.preset=breeze"]["outputs"][0]["sha256"]
-    assert (out / "seed=2,wind.preset=gale" / "frames" / "frame_00001.png").is_file()
-    # --force redoes the plan's jobs; a smaller plan into the same folder keeps the
-    # other jobs' records
-    one = load_plan(text=plan_text(sweep='seed = [0]\n"wind.preset" = ["breeze"]',
-                                   outputs='["clip.mp4", "frames/", "poster.png", '
-                                           '"poses.npz"]'))
+    (out / "seed=2" / "frames" / "frame_00001.png").unlink()
+    res = run_plan(plan, out, executor="ray")
+    assert (res.done, res.skipped) == (2, 1)
+    assert _sha(clip) == read_manifest(out)["seed=0"]["outputs"][0]["sha256"]
+    assert (out / "seed=2" / "frames" / "frame_00001.png").is_file()
+    one = load_plan(text=plan_text(sweep="seed = [1]", outputs=outputs))
     res = run_plan(one, out, executor="ray", force=True)
     assert (res.done, res.skipped) == (1, 0)
     m = read_manifest(out)
-    assert len(m) == 6
-    assert m["seed=0,wind.preset=breeze"]["finished"] > before["seed=0,wind.preset=breeze"]
+    assert len(m) == 3 and m["seed=1"]["finished"] > first["seed=1"]["finished"]
 
 
 def test_split_frames_are_the_same_bytes(ray_local, tmp_path):
