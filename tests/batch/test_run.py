@@ -157,27 +157,45 @@ def _timestamps(path: Path) -> list[float]:
     return [float(t) for t in re.findall(r"pts_time:\s*([-\d.]+)", err)]
 
 
-# 256x144 (~6 s here): at 64x36 a one-piece encode is itself only ~42 dB from its frames,
-# so 45 dB between two encodes needs more pixels.
+# 256x144 at quality "high" (crf 16). On the grass ground's fine texture a one-piece
+# encode is itself only ~40 dB from its own frames (yuv420 chroma), and two encodes differ
+# by the sum of their coding noise (~44-45 dB), so a fixed 45 dB cannot be the test;
+# the contract is about the split: its frames as close to the single-process render's
+# frames as the one-piece encode's are.
+@pytest.mark.slow
 def test_split_mp4_matches_one_piece(ray_local, tmp_path):
     """4 closed-GOP segments joined without re-encoding: every frame at its time, the
-    pixels within encoder noise of the one-piece encode (PSNR ≥ 45 dB)."""
+    pixels within encoder noise of the single-process render: every frame's PSNR against
+    the rendered frames within 1 dB of the one-piece encode's, 0.5 dB on average."""
+    from PIL import Image
+
     from leafwind.render.job import render_video
     from leafwind.scene import load_scene
 
     size, fps, n = (256, 144), 24.0, 24
     scene = load_scene(EXAMPLE).with_(duration=n / fps, fps=fps)
-    render_video(scene, tmp_path / "one.mp4", size=size)
+    render_video(scene, str(tmp_path / "raw") + "/", size=size)
+    render_video(scene, tmp_path / "one.mp4", size=size, quality="high")
     render_segments(scene, tmp_path / "four.mp4", segments=4, executor="ray", size=size,
-                    poster=tmp_path / "poster.png")
+                    quality="high", poster=tmp_path / "poster.png")
     t_one, t_four = _timestamps(tmp_path / "one.mp4"), _timestamps(tmp_path / "four.mp4")
     assert len(t_four) == n and t_four == t_one
     np.testing.assert_allclose(t_four, np.arange(n) / fps, atol=1e-6)
+    raw = np.array([np.asarray(Image.open(tmp_path / "raw" / f"frame_{i:05d}.png"))[..., :3]
+                    for i in range(n)], dtype=np.float64)
+
+    def psnr(x: np.ndarray) -> np.ndarray:
+        mse = ((x - raw) ** 2).mean(axis=(1, 2, 3))
+        return 10 * np.log10(255.0**2 / np.maximum(mse, 1e-12))
+
     a = _decoded(tmp_path / "one.mp4", size).astype(np.float64)
     b = _decoded(tmp_path / "four.mp4", size).astype(np.float64)
-    mse = ((a - b) ** 2).mean(axis=(1, 2, 3))
-    psnr = 10 * np.log10(255.0**2 / np.maximum(mse, 1e-12))
-    assert psnr.min() >= 45.0, psnr.round(1)
+    p_one, p_four = psnr(a), psnr(b)
+    # The split adds no noise of its own: each frame as close to the render as the
+    # one-piece encode's (yuv420 on the grass texture holds both near 40 dB here).
+    assert p_four.mean() >= p_one.mean() - 0.5, (p_one.round(1), p_four.round(1))
+    assert np.all(p_four >= p_one - 1.0), (p_one.round(1), p_four.round(1))
+    assert p_four.min() >= 35.0, p_four.round(1)
     # and the frames are not all one picture: the leaf moves
     assert ((a[0] - a[-1]) ** 2).mean() > 1.0
     from PIL import Image
