@@ -16,12 +16,16 @@ SIZES = (1_000, 10_000, 100_000)
 SAME_TREE_BRANCHES = 48
 
 
-def _scene(n: int, branches: int | None = None):
+def _scene(n: int, branches: int | str | None = None):
+    """The default scene with ``n`` leaves: a canopy (``branches`` main branches, None the
+    automatic count) or, with ``branches`` a preset name, that Weber & Penn tree."""
     from leafwind.scene import Scene
 
     sc = Scene.default()
     if n == 1:
         return sc
+    if isinstance(branches, str):
+        return sc.with_(layout={"kind": "tree", "preset": branches, "count": n})
     layout: dict = {"kind": "canopy", "count": n}
     if branches is not None:
         layout["branches"] = branches
@@ -60,24 +64,27 @@ def _interleaved_updates(renderers: list, rounds: int, *, after_frame: bool = Fa
 
 
 def _cpu_rows(ctx, size: tuple[int, int], quick: bool) -> list[dict]:
-    """Per-frame CPU time with GPU motion at 1k, 10k, 100k leaves, two trees:
+    """Per-frame CPU time with GPU motion at 1k, 10k, 100k leaves, three trees:
 
     - ``same_tree``: canopy with ``branches=48``, 49 structural branches at every size, so
       the ratio to 1k measures what the leaf count alone costs (the target's figure);
+    - ``cornus_walteri``: the Weber & Penn preset, whose ``count`` changes the twigs only,
+      so its structural branches (trunk and branch segments) are the same at every size;
     - ``default_canopy``: the automatic branch count (14, 42, 49 structural branches), whose
       ratio also carries the extra branches.
 
-    All six renderers are built first and updated round-robin in one loop.
+    All nine renderers are built first and updated round-robin in one loop.
     """
     from leafwind.render import Renderer
 
-    trees = {"same_tree": SAME_TREE_BRANCHES, "default_canopy": None}
+    trees = {"same_tree": SAME_TREE_BRANCHES, "cornus_walteri": "cornus-walteri",
+             "default_canopy": None}
     built = [(tree, n, Renderer(_scene(n, b), size=size, samples=0, shadow_size=1024, ctx=ctx))
              for tree, b in trees.items() for n in SIZES]
     rs = [r for _, _, r in built]
     iso = _interleaved_updates(rs, 100 if quick else 600)
-    # After a finished frame: the same tree only (each round renders every size once).
-    same = [i for i, (tree, _, _) in enumerate(built) if tree == "same_tree"]
+    # After a finished frame: the fixed trees only (each round renders every size once).
+    same = [i for i, (tree, _, _) in enumerate(built) if tree != "default_canopy"]
     after = dict(zip(same, _interleaved_updates([rs[i] for i in same], 9 if quick else 41,
                                                 after_frame=True), strict=True))
     rows: list[dict] = []
@@ -93,7 +100,7 @@ def _cpu_rows(ctx, size: tuple[int, int], quick: bool) -> list[dict]:
         rows.append(row)
     # What one structural branch costs: the same 1k leaves on 49 vs 14 structural branches.
     (a, na), (b, nb) = ((iso[i], rows[i]["structural_branches"]) for i, (tree, n, _)
-                        in enumerate(built) if n == SIZES[0])
+                        in enumerate(built) if n == SIZES[0] and tree != "cornus_walteri")
     per_branch = (a - b) / (na - nb)
     rows.append({"bench": "update_per_branch", "leaves": SIZES[0],
                  "ns_per_branch": 1e9 * per_branch, "fixed_us": 1e6 * (b - nb * per_branch)})
