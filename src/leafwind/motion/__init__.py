@@ -6,6 +6,7 @@ layouts at rest (:mod:`.layouts`); wind presets and the mapping onto the channel
 (:mod:`.wind`). Conventions: ``docs/conventions.md``.
 """
 
+from leafwind.motion.flutter import FlutterParams, FlutterSet, bend_lamina, mat_flutter
 from leafwind.motion.hierarchy import BranchSet, Poses, Rig
 from leafwind.motion.layouts import (
     LAYOUTS,
@@ -55,6 +56,8 @@ __all__ = [
     "BranchSet",
     "ChannelDrive",
     "ChannelSpec",
+    "FlutterParams",
+    "FlutterSet",
     "Layout",
     "LeafMotion",
     "LeafMotionParams",
@@ -62,12 +65,14 @@ __all__ = [
     "Poses",
     "Rig",
     "Wind",
+    "bend_lamina",
     "build_rig",
     "canopy",
     "grove",
     "leaf_local_transforms",
     "mat_apply",
     "mat_compose",
+    "mat_flutter",
     "mat_frame",
     "mat_from_axis_angle",
     "mat_from_quat",

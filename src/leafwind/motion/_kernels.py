@@ -391,6 +391,49 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
         done += m
 
 
+def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, pivot, io, fo,
+             world, fl, bd, has_out):  # pragma: no cover - compiled by numba
+    """``world ← world · F`` for leaves ``lo:hi`` (rows ``i - io``, frames ``fo + f``):
+    :class:`leafwind.motion.flutter.FlutterSet`'s angles (χ, ψ) and bend (bend, curl),
+    written to ``fl`` and ``bd`` (L', T', 2) if ``has_out``. Drives 0 pitch, 1 twist,
+    2 curl; ``amp`` (4, L): P, Q, B, C."""
+    nt = times.size
+    for i in range(lo, hi):
+        b0, b1, b2 = base[0, i], base[1, i], base[2, i]
+        z0, z1, z2 = size[0, i], size[1, i], size[2, i]
+        r0, r1, r2 = rate[0, i], rate[1, i], rate[2, i]
+        o0, o1, o2 = off[0, i], off[1, i], off[2, i]
+        pa, qa, ba, ca = amp[0, i], amp[1, i], amp[2, i], amp[3, i]
+        pv = pivot[i]
+        wo = world[i - io]
+        for f in range(nt):
+            t = times[f]
+            g = fo + f
+            chi = pa * _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
+            psi = qa * _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
+            if has_out:
+                fl[i - io, g, 0] = chi
+                fl[i - io, g, 1] = psi
+                bd[i - io, g, 0] = -ba * _cubic(coef, b0, z0 - 1, z0, pow2,
+                                                (t - lag) * r0 + o0)
+                bd[i - io, g, 1] = ca * (0.5 + 0.5 * _cubic(coef, b2, z2 - 1, z2, pow2,
+                                                            t * r2 + o2))
+            sx, cx = _sincos(chi)
+            sz, cz = _sincos(psi)
+            f00, f01 = cz, -sz
+            f10, f11, f12 = cx * sz, cx * cz, -sx
+            f20, f21, f22 = sx * sz, sx * cz, cx
+            t1 = sx * pv
+            t2 = pv * (1.0 - cx)
+            w = wo[g]
+            for r in range(3):
+                q0, q1, q2 = w[r, 0], w[r, 1], w[r, 2]
+                w[r, 0] = q0 * f00 + q1 * f10 + q2 * f20
+                w[r, 1] = q0 * f01 + q1 * f11 + q2 * f21
+                w[r, 2] = q1 * f12 + q2 * f22
+                w[r, 3] = w[r, 3] + q1 * t1 + q2 * t2
+
+
 def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
               has_gust, common, pow2, amp, rest, parent, out):  # pragma: no cover - numba
     """World poses of every branch, ``out`` (B, T, 12): rest · R_Y(φY) · R_X(φX), composed
@@ -547,6 +590,7 @@ def _build(numba):
         "leaf_tracks": numba.njit(**opts)(_leaf_tracks),
         "quats": numba.njit(**opts)(_quats),
         "branches": numba.njit(**opts)(_branches),
+        "flutter": numba.njit(**opts)(_flutter),
         "sincos": numba.njit(**opts)(_sincos_array),
     }
 

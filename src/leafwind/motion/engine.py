@@ -359,6 +359,9 @@ class WorldPoseEngine:
         att = np.asarray(rig.attachment, dtype=np.float64)
         self.att = np.ascontiguousarray(att[:, :3, :].reshape(-1, 12).T)  # (12, L)
         self.branch_index = rig.branch_index
+        #: Flutter and bend (:mod:`leafwind.motion.flutter`), applied after the rigid
+        #: motion as ``world · F``; None: the paper's rigid leaves, untouched.
+        self.flutter = getattr(rig, "flutter", None)
         self._kernels = None
         if jit is not False:
             from leafwind.motion._kernels import get_kernels
@@ -377,6 +380,11 @@ class WorldPoseEngine:
             self._parent = br.parent.astype(np.int64)
             self._bamp = np.ascontiguousarray(br.amplitude.T)  # (2, B)
             self._branch_pack = None if br.drives is None else _PackedDrives(br.drives)
+            if self.flutter is not None:
+                fs = self.flutter
+                self._fl_pack = _PackedDrives(fs.drives)
+                self._fl_amp = np.ascontiguousarray(
+                    np.stack([fs.pitch, fs.twist, fs.bend, fs.curl]))
 
     @property
     def jit(self) -> bool:
@@ -442,7 +450,24 @@ class WorldPoseEngine:
         else:
             for job in jobs:
                 work(job)
+        if self.flutter is not None:
+            fl, _ = self.flutter.evaluate(t)
+            out[...] = out @ self.flutter.mats(fl)
         return out
+
+    def _apply_flutter(self, lo: int, hi: int, t: NDArray, world: NDArray, io: int, fo: int,
+                       flutter: NDArray | None, bend: NDArray | None) -> None:
+        """``world ← world · F`` for leaves ``lo:hi`` (compiled), writing the flutter
+        angles and bend parameters when their outputs are given."""
+        if self.flutter is None:
+            return
+        pk = self._fl_pack
+        has_out = flutter is not None
+        fl = flutter if has_out else np.zeros((1, 1, 2))
+        bd = bend if has_out else np.zeros((1, 1, 2))
+        self._kernels["flutter"](lo, hi, t, pk.coef, pk.base, pk.size, pk.rate, pk.off,
+                                 pk.pow2, self._fl_amp, float(self.flutter.lag),
+                                 self.flutter.pivot, io, fo, world, fl, bd, has_out)
 
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:
@@ -460,20 +485,25 @@ class WorldPoseEngine:
         args = (t, *self._leaf_pack.args(t), self._amp, self._att12, self._bidx, bw, out)
         kern = self._kernels["leaves"]  # type: ignore[index]
         n = self.n
+
+        def part(lo: int, hi: int) -> None:
+            kern(lo, hi, *args)
+            self._apply_flutter(lo, hi, t, out, 0, 0, None, None)
+
         parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
         if parts <= 1:
-            kern(0, n, *args)
+            part(0, n)
             return out
         edges = np.linspace(0, n, parts + 1).astype(np.int64)
         with ThreadPoolExecutor(parts) as pool:
-            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
-                          range(parts)))
+            list(pool.map(lambda k: part(int(edges[k]), int(edges[k + 1])), range(parts)))
         return out
 
     def poses_into(self, times: ArrayLike, *, noise: NDArray, angles: NDArray,
                    displacement: NDArray, local: NDArray, world: NDArray,
                    base: NDArray | None = None, branch: NDArray | None = None,
-                   frame0: int = 0, leaves: tuple[int, int] | None = None
+                   frame0: int = 0, leaves: tuple[int, int] | None = None,
+                   flutter: NDArray | None = None, bend: NDArray | None = None
                    ) -> NDArray[np.float64]:
         """Every leaf array of :class:`~leafwind.motion.Poses` at ``times`` (T,), written
         at frames ``frame0 : frame0 + T`` of the given C-contiguous float64 outputs
@@ -482,6 +512,8 @@ class WorldPoseEngine:
         ``local``, ``world`` and optionally ``base`` (L, T', 4, 4). Returns the branch
         frames ``(B, T, 12)`` (rows 0-2), or uses ``branch`` given in that form.
         ``leaves=(lo, hi)``: only those leaves, into outputs of ``hi - lo`` rows.
+        With flutter on (:attr:`flutter`), ``world`` includes it, and ``flutter`` and
+        ``bend`` (L, T', 2), if given, get the angles and the bend parameters.
 
         Compiled only (:attr:`jit`): one fused pass per leaf-frame, leaves split over the
         worker threads; :meth:`Rig.poses <leafwind.motion.Rig.poses>` with ``jit=False``
@@ -502,7 +534,9 @@ class WorldPoseEngine:
                                ("displacement", displacement, (n, None, 2)),
                                ("local", local, (n, None, 4, 4)),
                                ("world", world, (n, None, 4, 4)),
-                               ("base", base, (n, None, 4, 4))):
+                               ("base", base, (n, None, 4, 4)),
+                               ("flutter", flutter, (n, None, 2)),
+                               ("bend", bend, (n, None, 2))):
             if a is None:
                 continue
             ok = (a.dtype == world.dtype and a.flags.c_contiguous and a.ndim == len(shape)
@@ -516,19 +550,39 @@ class WorldPoseEngine:
             raise MotionError(param="world", value=str(world.dtype),
                               allowed="float64 or float32")
         bw = self.branch_world(t) if branch is None else branch
+        if self.flutter is not None and world.dtype != np.float64:
+            # world · F in float64, then rounded once, as every other value.
+            given = {"noise": noise, "angles": angles, "displacement": displacement,
+                     "local": local, "world": world, "base": base, "flutter": flutter,
+                     "bend": bend}
+            tmp = {k: np.empty((a.shape[0], 3, t.size) if k == "noise"
+                               else (a.shape[0], t.size, *a.shape[2:]))
+                   for k, a in given.items() if a is not None}
+            self.poses_into(t, branch=bw, leaves=(lo, hi), **tmp)
+            f0 = int(frame0)
+            for k, a in tmp.items():
+                if k == "noise":
+                    given[k][:, :, f0:f1] = a
+                else:
+                    given[k][:, f0:f1] = a
+            return bw
         has_base = base is not None
         bases = base if has_base else np.zeros((1, 1, 4, 4), world.dtype)
         args = (t, *self._leaf_pack.args(t), self._amp, self._att12, self._bidx, bw,
                 lo, int(frame0), noise, angles, displacement, local, world, has_base, bases)
         kern = self._kernels["leaves_full"]
+
+        def part(a: int, b: int) -> None:
+            kern(a, b, *args)
+            self._apply_flutter(a, b, t, world, lo, int(frame0), flutter, bend)
+
         parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
         if parts <= 1:
-            kern(lo, hi, *args)
+            part(lo, hi)
             return bw
         edges = np.linspace(lo, hi, parts + 1).astype(np.int64)
         with ThreadPoolExecutor(parts) as pool:
-            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
-                          range(parts)))
+            list(pool.map(lambda k: part(int(edges[k]), int(edges[k + 1])), range(parts)))
         return bw
 
     def _chunk(self, sl: slice, t: NDArray, bc: NDArray, commons: list, out: NDArray) -> None:

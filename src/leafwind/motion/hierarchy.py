@@ -137,7 +137,14 @@ class Poses:
     local, noise, angles, displacement
         As in :class:`~leafwind.motion.leaf.LeafMotion`.
     world : ndarray of shape (L, T, 4, 4)
-        ``base · local``: the lamina's world transform.
+        ``base · local · F``: the lamina's world transform, flutter and all (``F`` = the
+        identity when the rig has no flutter: then exactly ``base · local``).
+    flutter : ndarray of shape (L, T, 2) or None
+        Flutter angles (χ pitch about the lamina's X, ψ twist about the midrib), rad,
+        that make ``F`` (:func:`leafwind.motion.flutter.mat_flutter`); None without
+        flutter.
+    bend : ndarray of shape (L, T, 2) or None
+        The blade's (bend, curl), rad (:func:`leafwind.motion.bend_lamina`); None without.
     """
 
     times: NDArray[np.float64]
@@ -148,6 +155,8 @@ class Poses:
     noise: NDArray[np.float64]
     angles: NDArray[np.float64]
     displacement: NDArray[np.float64]
+    flutter: NDArray[np.float64] | None = None
+    bend: NDArray[np.float64] | None = None
 
 
 class Rig:
@@ -163,12 +172,22 @@ class Rig:
     attachment : array_like of shape (L, 4, 4)
         Each leaf's frame in its twig's frame (origin = petiole base on the twig); the
         wind's downwind lean is already in it.
+    flutter : FlutterSet, optional
+        Flutter and bend of the blades (:mod:`leafwind.motion.flutter`), on top of the
+        local motion: ``world = branch · attachment · local · F``. None: rigid leaves.
     """
 
     def __init__(self, branches: BranchSet, leaves: LeafSet, branch_index: ArrayLike,
-                 attachment: ArrayLike) -> None:
+                 attachment: ArrayLike, flutter: Any = None) -> None:
+        from leafwind.motion.flutter import FlutterSet
+
         self.branches = branches
         self.leaves = leaves
+        if flutter is not None and (not isinstance(flutter, FlutterSet)
+                                    or len(flutter) != len(leaves)):
+            raise MotionError(param="flutter", value=type(flutter).__name__,
+                              allowed=f"a FlutterSet of {len(leaves)} leaves, or None")
+        self.flutter = flutter
         bi = np.asarray(branch_index)
         if bi.shape != (len(leaves),) or not np.issubdtype(bi.dtype, np.integer):
             raise MotionError(param="branch_index", value=f"{bi.dtype} {bi.shape}",
@@ -222,6 +241,9 @@ class Rig:
         arrays = {"noise": np.empty((n, 3, nt)), "angles": np.empty((n, nt, 3)),
                   "displacement": np.empty((n, nt, 2)), "local": np.empty((n, nt, 4, 4)),
                   "world": np.empty((n, nt, 4, 4)), "base": np.empty((n, nt, 4, 4))}
+        if self.flutter is not None:
+            arrays["flutter"] = np.empty((n, nt, 2))
+            arrays["bend"] = np.empty((n, nt, 2))
         bw = eng.poses_into(t, **arrays)
         nb = len(self.branches)
         branch = np.empty((nb, nt, 4, 4))
@@ -235,5 +257,14 @@ class Rig:
         branch = self.branches.poses(m.times)
         base = branch[self.branch_index] @ self.attachment[:, None]
         world = base @ m.local
+        fl = bd = None
+        if self.flutter is not None:
+            fl, bd = self.flutter.evaluate(m.times)
+            world = world @ self.flutter.mats(fl)
         return Poses(times=m.times, branch=branch, base=base, local=m.local, world=world,
-                     noise=m.noise, angles=m.angles, displacement=m.displacement)
+                     noise=m.noise, angles=m.angles, displacement=m.displacement,
+                     flutter=fl, bend=bd)
+
+    def without_flutter(self) -> Rig:
+        """The same rig with rigid leaves (the paper's model alone)."""
+        return Rig(self.branches, self.leaves, self.branch_index, self.attachment)
