@@ -168,7 +168,8 @@ def _noise_channels(rig: Any) -> list[Any]:
     """Every distinct noise channel that drives ``rig``, in the noise texture's row order."""
     seen: set[int] = set()
     chans: list[Any] = []
-    for d in list(rig.leaves.drives) + list(rig.branches.drives or ()):
+    flutter = rig.flutter.drives if getattr(rig, "flutter", None) is not None else ()
+    for d in list(rig.leaves.drives) + list(rig.branches.drives or ()) + list(flutter):
         for ch in (*d.bank, d.common, *d.gust_lattice):
             if ch is not None and id(ch) not in seen:
                 seen.add(id(ch))
@@ -287,6 +288,10 @@ class Renderer:
         mid_pet = petiole_mesh(self.spec.petiole_base_radius, self.spec.petiole_top_radius,
                                self.spec.petiole_length, 3, 1)
         tube = petiole_mesh(1.0, 1.0, 1.0, 10, 1)
+        #: The rest lamina meshes the draws use, by level of detail (``"lamina"`` full,
+        #: ``"mid"``, ``"lod"`` the card), before the vertex shader's bend
+        #: (:meth:`lamina_vertices`).
+        self.lamina_meshes = {"lamina": lam, "mid": mid, "lod": lod}
         self._meshes = {k: self._upload(m) for k, m in
                         (("lamina", lam), ("mid", mid), ("lod", lod), ("petiole", pet),
                          ("mid_petiole", mid_pet), ("tube", tube))}
@@ -456,17 +461,30 @@ class Renderer:
 
     def _pose_program(self, part: str) -> Any:
         """The pose pass of ``part`` (``"leaf"`` or ``"twig"``), compiled once."""
-        if part not in self._pose_progs:
+        flutter = part == "leaf" and self._flutter_on
+        key = part + ("+flutter" if flutter else "")
+        if key not in self._pose_progs:
             out = [f"tf_c{i}" for i in range(4)]
             if part == "leaf":
                 out += [f"tf_p{i}" for i in range(4)]
-            vs = S.defines("PART_LEAF" if part == "leaf" else "PART_TWIG") + S.MOTION_GLSL + \
-                S.POSE_VERTEX
+            if flutter:
+                out.append("tf_bend")
+            names = ["PART_LEAF" if part == "leaf" else "PART_TWIG"] + (["FLUTTER"] * flutter)
+            vs = S.defines(*names) + S.MOTION_GLSL + S.POSE_VERTEX
             try:
-                self._pose_progs[part] = self.ctx.program(vertex_shader=vs, varyings=out)
+                self._pose_progs[key] = self.ctx.program(vertex_shader=vs, varyings=out)
             except Exception as exc:  # the driver's compile log
                 raise RenderError(f"shader compile failed (pose pass, {part}): {exc}") from None
-        return self._pose_progs[part]
+        return self._pose_progs[key]
+
+    @property
+    def _flutter_on(self) -> bool:
+        return getattr(self.rig, "flutter", None) is not None
+
+    def lamina_frame(self) -> tuple[float, float, float]:
+        """:attr:`leafwind.geometry.LeafSpec.lamina_frame` of the scene's leaf: the frame
+        the vertex shader bends every lamina level of detail in (``u_lamina``)."""
+        return self.spec.lamina_frame
 
     # ---------------------------------------------------------------- instances
     def _setup_instances(self) -> None:
@@ -515,20 +533,25 @@ class Renderer:
         for key, lam, pet in self._KINDS:
             cnt = self._kind_idx(key).size
             self._dyn[key] = ctx.buffer(reserve=max(cnt, 1) * 64)
+            # The blades' (bend, curl, 0, 0), uploaded each frame with flutter on.
+            self._dyn[key + "_bend"] = ctx.buffer(reserve=max(cnt, 1) * 16)
             zeros = self._zero_sizes(cnt)
             # Released by update_scene even where no draw uses them (no leaves of a kind).
             self._inst_bufs.append(zeros)
-            parts.append(("lamina", lam, self._dyn[key], zeros, cnt))
+            parts.append(("lamina", lam, self._dyn[key], zeros, cnt, key + "_bend"))
             if pet is not None:
                 self._dyn[key + "_pet"] = ctx.buffer(reserve=max(cnt, 1) * 64)
-                parts.append(("petiole", pet, self._dyn[key + "_pet"], zeros, cnt))
-        parts.append(("bark", "tube", self._dyn["branch"], bsize, nb))
+                parts.append(("petiole", pet, self._dyn[key + "_pet"], zeros, cnt, None))
+        parts.append(("bark", "tube", self._dyn["branch"], bsize, nb, None))
         for shadow in (False, True):
             prog = self._progs[("static", shadow)]
-            for part, mesh, mats, sz, n in parts:
+            for part, mesh, mats, sz, n, bend in parts:
                 if n == 0:
                     continue
-                vao = self._vao(prog, mesh, [(mats, "16f", ["i_model"]), (sz, "4f", ["i_size"])])
+                inst = [(mats, "16f", ["i_model"]), (sz, "4f", ["i_size"])]
+                if bend is not None and self._flutter_on:
+                    inst.append((self._dyn[bend], "4f", ["i_bend"]))
+                vao = self._vao(prog, mesh, inst)
                 self._vaos.append((part, vao, prog, n, "shadow" if shadow else "main"))
 
     def _channel_rows(self) -> dict[int, int]:
@@ -638,11 +661,24 @@ class Renderer:
         chan[:, 3] = self.spec.petiole_length
         off[:, 3] = lv.drives[0].delay
         gpos = np.stack([lv.drives[0].gust_node, lv.drives[0].gust_frac], -1)
-        leaf = np.concatenate([att.reshape(n, 12), amp, disp, chan, off, gpos], axis=1)
-        leaf = np.ascontiguousarray(leaf, dtype=np.float32)                 # (L, 30)
+        cols = [att.reshape(n, 12), amp, disp, chan, off, gpos]
         leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
                       "i_gust"]
-        fmt = " ".join(["4f"] * 7) + " 2f"
+        fmts = ["4f"] * 7 + ["2f"]
+        fs = rig.flutter
+        if fs is not None:  # the FLUTTER pose pass: rows, offsets, pivot, amplitudes
+            fchan = np.empty((n, 4))
+            foff = np.zeros((n, 4))
+            for k, d in enumerate(fs.drives):
+                bank_rows = np.array([rows[id(c)] for c in d.bank], dtype=np.float64)
+                fchan[:, k] = bank_rows[d.index]
+                foff[:, k] = d.offset
+            fchan[:, 3] = fs.pivot
+            cols += [fchan, foff, np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1)]
+            leaf_attrs += ["i_fchan", "i_foff", "i_famp"]
+            fmts += ["4f"] * 3
+        leaf = np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.float32)
+        fmt = " ".join(fmts)
         bufs = {key: ctx.buffer(leaf[self._kind_idx(key)].tobytes())
                 for key, *_ in self._KINDS if self._kind_idx(key).size}
         # Twig tubes (leaf-bearing) on the GPU; structural branches as CPU matrices.
@@ -676,9 +712,12 @@ class Renderer:
             self._inst_bufs.append(out)
         self._twig_tex = ctx.texture((4 * per_row, rows_tw), 4, dtype="f4")
         self._twig_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
+        #: Bytes a leaf of the pose pass's output: lamina and petiole matrices, then with
+        #: flutter the lamina's (bend, curl, 0, 0).
+        self._leaf_stride = 144 if fs is not None else 128
         for key in bufs:
             cnt = self._kind_idx(key).size
-            out = self._pose_out[key] = ctx.buffer(reserve=cnt * 128)
+            out = self._pose_out[key] = ctx.buffer(reserve=cnt * self._leaf_stride)
             vao = ctx.vertex_array(p_leaf, [(bufs[key], fmt, *leaf_attrs)], skip_errors=True)
             self._pose_passes.append((p_leaf, vao, out, cnt))
             self._inst_bufs += [bufs[key], out]
@@ -686,21 +725,25 @@ class Renderer:
         # Released by update_scene even where no draw or pass uses them (no leaves of a
         # kind, no structural branches, no twigs).
         self._inst_bufs += [tsize_buf, ssize, twig_buf]
+        lam_fmt, lam_attrs, pet_fmt = "16f 64x", ["i_model"], "64x 16f"
+        if fs is not None:  # the lamina's matrix and its bend, the petiole's matrix
+            lam_fmt, lam_attrs, pet_fmt = "16f 64x 4f", ["i_model", "i_bend"], "64x 16f 16x"
         parts = []
         for key, lam, pet in self._KINDS:
             cnt = self._kind_idx(key).size
             zeros = self._zero_sizes(cnt)
             self._inst_bufs.append(zeros)
-            parts.append(("lamina", lam, key, "16f 64x", zeros, cnt))
+            parts.append(("lamina", lam, key, lam_fmt, zeros, cnt))
             if pet is not None:
-                parts.append(("petiole", pet, key, "64x 16f", zeros, cnt))
+                parts.append(("petiole", pet, key, pet_fmt, zeros, cnt))
         parts.append(("bark", "tube", "twig", "16f", tsize_buf, nt))
         for shadow in (False, True):
             tag = "shadow" if shadow else "main"
             prog = self._progs[("static", shadow)]
             for part, mesh, key, mfmt, sz, cnt in parts:
                 if cnt:
-                    vao = self._vao(prog, mesh, [(self._pose_out[key], mfmt, ["i_model"]),
+                    attrs = lam_attrs if part == "lamina" else ["i_model"]
+                    vao = self._vao(prog, mesh, [(self._pose_out[key], mfmt, attrs),
                                                  (sz, "4f", ["i_size"])])
                     self._vaos.append((part, vao, prog, cnt, tag))
             if struct.size:
@@ -731,6 +774,13 @@ class Renderer:
                         local, self.spec.petiole_length) @ sm[idx]
                     self._dyn[key + "_pet"].write(_mat_cols(pet).tobytes())
             self._dyn["branch"].write(_mat_cols(p.branch[:, 0]).tobytes())
+            if p.bend is not None:
+                bend = np.zeros((self.n_leaves, 4), np.float32)
+                bend[:, :2] = p.bend[:, 0]
+                for key, *_ in self._KINDS:
+                    idx = self._kind_idx(key)
+                    if idx.size:
+                        self._dyn[key + "_bend"].write(bend[idx].tobytes())
         else:
             if self._struct_poses is not None:
                 cols = _mat_cols(self._struct_poses.at(t))
@@ -818,6 +868,9 @@ class Renderer:
         _u(prog, "u_noise_prev", 5)
         _u(prog, "u_chan_prev", 6)
         _u(prog, "u_prev_weight", float(self.prev_weight) if self._prev_tex else 0.0)
+        if self._flutter_on:
+            _u(prog, "u_flutter_lag", float(self.rig.flutter.lag))
+            _u(prog, "u_flutter_step", float(self.rig.flutter.step))
 
     @property
     def _sky_light(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -865,6 +918,8 @@ class Renderer:
             self._set_common(prog, vp, light_vp)
             _u(prog, "u_part", {"lamina": 0, "petiole": 1, "bark": 2}[part])
             _u(prog, "u_color", colours.get(part, (0.0, 0.0, 0.0)))
+            _u(prog, "u_bend_on", int(part == "lamina" and self._flutter_on))
+            _u(prog, "u_lamina", self.lamina_frame())
             vao.render(self._mgl().TRIANGLES, instances=n)
 
     def render(self, t: float) -> NDArray[np.uint8]:
@@ -1043,21 +1098,70 @@ class Renderer:
         self._pose_pass(float(t))
         lam = np.empty((self.n_leaves, 4, 4))
         pet = np.full((self.n_leaves, 4, 4), np.nan)
+        bend = np.zeros((self.n_leaves, 2))
         for key, _, pet_mesh in self._KINDS:
             idx = self._kind_idx(key)
             if idx.size:
                 rec = np.frombuffer(self._pose_out[key].read(), dtype=np.float32)
-                cols = rec.reshape(idx.size, 2, 4, 4).transpose(0, 1, 3, 2)
+                rec = rec.reshape(idx.size, self._leaf_stride // 4)
+                cols = rec[:, :32].reshape(idx.size, 2, 4, 4).transpose(0, 1, 3, 2)
                 lam[idx] = cols[:, 0]
                 if pet_mesh is not None:
                     pet[idx] = cols[:, 1]
+                if self._leaf_stride > 128:
+                    bend[idx] = rec[:, 32:34]
         branch = np.full((len(self.rig.branches), 4, 4), np.nan)
         if "twig" in self._pose_out:
             # The buffer fills whole texture rows: slots past the last twig are padding.
             rec = np.frombuffer(self._pose_out["twig"].read(), dtype=np.float32)
             branch[self._twig_idx] = rec.reshape(-1, 4, 4)[: self._twig_idx.size] \
                 .transpose(0, 2, 1)
-        return {"lamina": lam, "petiole": pet, "branch": branch}
+        return {"lamina": lam, "petiole": pet, "branch": branch, "bend": bend}
+
+    def lamina_vertices(self, t: float, *, mesh: str = "lamina") -> NDArray[np.float64]:
+        """The model-space lamina vertices the draws use at ``t``, bend and curl applied by
+        the vertex shader (its own source, compiled with a transform-feedback output):
+        ``(n, V, 3)`` for the ``n`` leaves drawn with ``mesh`` (``"lamina"``: the full
+        level, ``"mid"``, ``"lod"``: the card; each in leaf order), ``V`` the mesh's
+        vertices. For parity tests against :func:`leafwind.motion.bend_lamina`."""
+        keys = {"lamina": "full", "mid": "mid", "lod": "lod"}
+        if mesh not in keys:
+            raise RenderError(param="mesh", value=mesh, allowed="'lamina', 'mid' or 'lod'")
+        key = keys[mesh]
+        prog = self.ctx.program(vertex_shader=S.defines("CAPTURE") + S.VERTEX,
+                                varyings=["tf_model"])
+        self._update(float(t))
+        self._bind()
+        if self.motion == "gpu":
+            self._pose_pass(float(t))
+        idx = self._kind_idx(key)
+        m = self._meshes[mesh]
+        nv = m.vbo.size // 32
+        if idx.size == 0:
+            prog.release()
+            return np.zeros((0, nv, 3))
+        content = [(m.vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")]
+        zero = self.ctx.buffer(np.zeros((idx.size, 4), np.float32).tobytes())
+        if self.motion == "gpu":
+            lam_fmt = "16f 64x 4f" if self._flutter_on else "16f 64x"
+            attrs = ["i_model", "i_bend"] if self._flutter_on else ["i_model"]
+            content.append((self._pose_out[key], lam_fmt + " /i", *attrs))
+        else:
+            content.append((self._dyn[key], "16f /i", "i_model"))
+            if self._flutter_on:
+                content.append((self._dyn[key + "_bend"], "4f /i", "i_bend"))
+        content.append((zero, "4f /i", "i_size"))
+        vao = self.ctx.vertex_array(prog, content, skip_errors=True)
+        out = self.ctx.buffer(reserve=idx.size * nv * 12)
+        try:
+            _u(prog, "u_bend_on", int(self._flutter_on))
+            _u(prog, "u_lamina", self.lamina_frame())
+            vao.transform(out, mode=self._mgl().POINTS, vertices=nv, instances=idx.size)
+            rec = np.frombuffer(out.read(), dtype=np.float32).reshape(idx.size, nv, 3)
+        finally:
+            for obj in (vao, out, zero, prog):
+                obj.release()
+        return rec.astype(np.float64)
 
     def gpu_lamina_matrices(self, t: float) -> NDArray[np.float64]:
         """``gpu_matrices(t)["lamina"]``."""

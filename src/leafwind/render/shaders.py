@@ -4,6 +4,8 @@
   and, for tubes, a size; ``SHADOW`` renders depth from the sun only. The matrices come
   from the CPU (``motion="cpu"``: the motion module's poses, uploaded each frame) or from
   the pose pass.
+- ``BEND_GLSL`` (before ``VERTEX``): :func:`leafwind.motion.bend_lamina`, the blade's
+  deformation per vertex, from the leaf's (bend, curl) in ``i_bend``.
 - ``POSE_VERTEX`` (after ``MOTION_GLSL``): GPU motion. One vertex per leaf-bearing twig
   (``PART_TWIG``: its sway, first) or per leaf (``PART_LEAF``: eqs. 9-13 on its twig's
   matrix from the twig pass, lamina and petiole matrices), evaluated from the noise
@@ -15,8 +17,8 @@
 
 from __future__ import annotations
 
-__all__ = ["FRAGMENT", "MOTION_GLSL", "POSE_VERTEX", "SHADOW_FRAGMENT", "SKY_FRAGMENT",
-           "SKY_VERTEX", "VERTEX", "defines"]
+__all__ = ["BEND_GLSL", "FRAGMENT", "MOTION_GLSL", "POSE_VERTEX", "SHADOW_FRAGMENT",
+           "SKY_FRAGMENT", "SKY_VERTEX", "VERTEX", "defines"]
 
 MOTION_GLSL = """
 uniform sampler2D u_noise;   // RG32F: (value, Fritsch-Carlson slope); row = channel
@@ -149,6 +151,13 @@ in vec4 i_off;     // time offsets x, y, r; gust delay
 in vec2 i_gust;    // place in the gust field: lattice node, fraction to the next
 out vec4 tf_c0; out vec4 tf_c1; out vec4 tf_c2; out vec4 tf_c3;   // lamina
 out vec4 tf_p0; out vec4 tf_p1; out vec4 tf_p2; out vec4 tf_p3;   // petiole
+#ifdef FLUTTER
+in vec4 i_fchan;   // channel rows pitch, twist, curl; pivot (lamina base, m)
+in vec4 i_foff;    // time offsets pitch, twist, curl
+in vec4 i_famp;    // amplitudes P, Q, B, C
+uniform float u_flutter_lag;
+out vec4 tf_bend;  // (bend, curl, 0, 0): the lamina draws' i_bend
+#endif
 #else
 in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;
 in vec4 i_tw;
@@ -190,6 +199,17 @@ void main() {
     mat4 P = base * mat4(vec4(x, 0), vec4(y, 0), vec4(z * (len / ell), 0), vec4(0, 0, 0, 1))
         * scale;
     tf_p0 = P[0]; tf_p1 = P[1]; tf_p2 = P[2]; tf_p3 = P[3];
+#ifdef FLUTTER
+    // leafwind.motion.flutter: F about the lamina base (i_fchan.w), after local.
+    float chi = i_famp.x * chan_eval(i_fchan.x, u_time + i_foff.x);
+    float psi = i_famp.y * chan_eval(i_fchan.y, u_time + i_foff.y);
+    mat4 F = mat4(rot_x(chi) * rot_z(psi));
+    F[3] = vec4(0.0, sin(chi) * i_fchan.w, i_fchan.w * (1.0 - cos(chi)), 1.0);
+    M = base * local * F * scale;
+    tf_bend = vec4(-i_famp.z * chan_eval(i_fchan.x, u_time - u_flutter_lag + i_foff.x),
+                   i_famp.w * (0.5 + 0.5 * chan_eval(i_fchan.z, u_time + i_foff.z)),
+                   0.0, 0.0);
+#endif
 #else
     mat4 M = twig_pose(i_size.w, i_tr0, i_tr1, i_tr2, i_tw, i_toff, i_gust);
 #endif
@@ -198,18 +218,48 @@ void main() {
 }
 """
 
-VERTEX = """
+BEND_GLSL = """
+float bend_sinc(float a) { return abs(a) < 1e-3 ? 1.0 - a * a / 6.0 : sin(a) / a; }
+
+// leafwind.motion.bend_lamina: curl the section (margins towards +Y, by bc.y at
+// |x| = lam.z), then bend the midrib from the base lam.x by bc.x over lam.y; n turns along.
+vec3 bend_lamina(vec3 p, vec2 bc, vec3 lam, inout vec3 n) {
+    float ax = abs(p.x);
+    float sg = p.x < 0.0 ? -1.0 : 1.0;
+    float phi = bc.y * ax / lam.z;
+    float cp = cos(phi), sp = sin(phi);
+    float x1 = sg * ax * bend_sinc(phi) - p.y * sg * sp;
+    float y1 = ax * sin(0.5 * phi) * bend_sinc(0.5 * phi) + p.y * cp;
+    float d = max(p.z - lam.x, 0.0);
+    float al = bc.x * d / lam.y;
+    float ca = cos(al), sa = sin(al);
+    float zm = lam.x + min(p.z - lam.x, 0.0) + d * bend_sinc(al);
+    float ym = d * sin(0.5 * al) * bend_sinc(0.5 * al);
+    float s2 = sg * sp;
+    vec3 n1 = vec3(n.x * cp - n.y * s2, n.x * s2 + n.y * cp, n.z);
+    n = vec3(n1.x, n1.y * ca + n1.z * sa, -n1.y * sa + n1.z * ca);
+    return vec3(x1, ym + y1 * ca, zm - y1 * sa);
+}
+"""
+
+VERTEX = BEND_GLSL + """
 in vec3 in_pos;
 in vec3 in_normal;
 in vec2 in_uv;
 in mat4 i_model;   // CPU matrices, or the pose pass's
 in vec4 i_size;    // tubes: base radius, length, top/base ratio; leaves: unused
+in vec4 i_bend;    // laminae: (bend, curl) of the blade, when u_bend_on
+uniform int u_bend_on;
+uniform vec3 u_lamina;  // lamina base along Z, length, half width (mesh units)
 uniform mat4 u_viewproj;
 uniform mat4 u_light_vp;
 out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
 out vec4 v_light;
+#ifdef CAPTURE
+out vec3 tf_model;  // the model-space vertex the draw uses (parity tests)
+#endif
 
 mat4 tube_scale(vec4 size) {
     return mat4(vec4(size.x, 0, 0, 0), vec4(0, size.x, 0, 0), vec4(0, 0, size.y, 0),
@@ -218,14 +268,19 @@ mat4 tube_scale(vec4 size) {
 
 void main() {
     vec3 pos = in_pos;
+    vec3 nrm = in_normal;
     mat4 M = i_model;
     if (i_size.y > 0.0) {
         M = M * tube_scale(i_size);
         pos.xy *= mix(1.0, i_size.z, clamp(in_pos.z, 0.0, 1.0));
     }
+    if (u_bend_on != 0) pos = bend_lamina(pos, i_bend.xy, u_lamina, nrm);
+#ifdef CAPTURE
+    tf_model = pos;
+#endif
     vec4 w = M * vec4(pos, 1.0);
     v_world = w.xyz;
-    v_normal = transpose(inverse(mat3(M))) * in_normal;
+    v_normal = transpose(inverse(mat3(M))) * nrm;
     v_uv = in_uv;
     v_light = u_light_vp * w;
 #ifdef SHADOW

@@ -209,6 +209,14 @@ class MotionConfig(_Model):
     dx: Float | None = Field(default=None, ge=0, le=1)
     dy: Float | None = Field(default=None, ge=0, le=1)
     a: Float | None = Field(default=None, ge=-10, le=10)
+    #: Flutter and bend (leafwind.motion.flutter): strength multipliers, 0 = off, and
+    #: amplitudes at strength 1 in the gentle breeze (unset: the species' defaults).
+    flutter: Float = Field(default=1.0, ge=0, le=4)
+    bend: Float = Field(default=1.0, ge=0, le=4)
+    flutter_pitch: Float | None = Field(default=None, ge=0, le=1.5707963267948966)
+    flutter_twist: Float | None = Field(default=None, ge=0, le=1.5707963267948966)
+    bend_angle: Float | None = Field(default=None, ge=0, le=1.5707963267948966)
+    curl_angle: Float | None = Field(default=None, ge=0, le=3.141592653589793)
     x: ChannelConfig = ChannelConfig()
     y: ChannelConfig = ChannelConfig()
     r: ChannelConfig = ChannelConfig()

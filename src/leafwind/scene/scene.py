@@ -24,6 +24,7 @@ from pydantic import ValidationError
 from leafwind.errors import ConfigError, LeafwindError
 from leafwind.motion import (
     AXES,
+    FlutterParams,
     Layout,
     LeafMotionParams,
     Poses,
@@ -223,7 +224,31 @@ class Scene:
             rig = build_rig(layout, motion, wind, rng=c.seed, variation=c.layout.variation,
                             loop=c.duration if c.loop else None)
         self._warn_anchored(rig)
-        return rig
+        return self._with_flutter(rig)
+
+    @cached_property
+    def flutter_params(self) -> FlutterParams:
+        """``[motion] flutter, bend`` and their amplitudes (unset: the species')."""
+        m = self.config.motion
+        names = {"pitch": "motion.flutter_pitch", "twist": "motion.flutter_twist"}
+        over = {k: v for k, v in (("pitch", m.flutter_pitch), ("twist", m.flutter_twist),
+                                  ("bend_angle", m.bend_angle), ("curl_angle", m.curl_angle))
+                if v is not None}
+        with self.keys("motion", names):
+            return FlutterParams(flutter=m.flutter, bend=m.bend, **over)
+
+    def _with_flutter(self, rig: Rig) -> Rig:
+        from leafwind.motion.flutter import build_flutter
+
+        c = self.config
+        with self.keys("motion", {"rng": "seed", "loop": "duration"}):
+            fs = build_flutter(rig.leaves.n, self.flutter_params, speed=self.wind.speed,
+                               pivot=self.leaf_spec.petiole_length * self.leaf_scale,
+                               rng=c.seed, variation=c.layout.variation,
+                               loop=c.duration if c.loop else None)
+        if fs is None:
+            return rig
+        return Rig(rig.branches, rig.leaves, rig.branch_index, rig.attachment, fs)
 
     def _warn_anchored(self, rig: Rig) -> None:
         # An anchored channel is the paper's path only over [0, period]; past it the clip
