@@ -72,7 +72,9 @@ def _reference(sc: Scene, times):
     # glTF nodes hold rigid transforms only: where an attachment is not (see
     # test_leaf_frames_are_leafwinds), the reference uses the nearest rotation too.
     base = poses.branch[sc.rig.branch_index] @ _nearest_rigid(sc.rig.attachment)[:, None]
-    poses = replace(poses, base=base, world=base @ poses.local)
+    # The lamina's world is base · local · F (the flutter, about the lamina's base).
+    fl = np.eye(4) if poses.flutter is None else sc.rig.flutter.mats(poses.flutter)
+    poses = replace(poses, base=base, world=base @ poses.local @ fl)
     s = sc.leaf_scale
     scale = np.zeros((len(s), 1, 4, 4))
     scale[:, 0, [0, 1, 2], [0, 1, 2]] = s[:, None]
@@ -168,8 +170,14 @@ def test_leaf_channels_carry_the_local_motion(exported, read_gltf):
     lamina = f.node_index("leaf_2_lamina")
     tr = {p: v for n, p, _, v in f.channels() if n == lamina}
     assert set(tr) == {"translation", "rotation"}
-    assert np.allclose(tr["translation"], local[2, :, :3, 3], atol=1e-7)
-    assert np.allclose(tr["translation"][:, 2], 0.0)   # (SX, SY, 0)
+    # The key is local · F: the paper's (SX, SY, 0), then the flutter about the lamina base.
+    fl, _ = sc.rig.flutter.evaluate(times)
+    key = local @ sc.rig.flutter.mats(fl)
+    assert np.allclose(tr["translation"], key[2, :, :3, 3], atol=1e-7)
+    # With the flutter off, exactly the paper's (SX, SY, 0).
+    rigid = local[2, :, :3, 3]
+    assert np.allclose(rigid[:, 2], 0.0)
+    assert np.abs(tr["translation"] - rigid).max() > 1e-5   # the flutter is in the key
 
 
 def _loop_scene(**extra) -> Scene:

@@ -316,7 +316,10 @@ def test_key_reduction_stays_within_tolerance(tmp_path, monkeypatch, window):
     if window is not None:  # several windows of keys: as a large scene is reduced
         monkeypatch.setattr(usd, "_REDUCE_KEYS", 60 * window)
     tol = 1e-3
-    sc = scene(seed=5, duration=0.5, fps=240.0, layout={"kind": "canopy", "count": 60})
+    # The rigid motion: with flutter (content to ~10 Hz, independent per leaf) one of the
+    # 60 leaves needs almost every key at 1 mm, so the shared samples keep them all.
+    sc = scene(seed=5, duration=0.5, fps=240.0, layout={"kind": "canopy", "count": 60},
+               motion={"flutter": 0.0, "bend": 0.0})
     full = Usd.Stage.Open(str(save_usd(tmp_path / "f.usdc", sc, texture_resolution=32)[-1]))
     stage = Usd.Stage.Open(str(save_usd(tmp_path / "r.usdc", sc, tolerance=tol,
                                         texture_resolution=32)[-1]))

@@ -24,7 +24,7 @@ from leafwind.scene.limits import check_duration, check_fps
 __all__ = ["BRANCH_SLICES", "BRANCH_TAPER", "BakedClip", "bake", "bark_tapers", "branch_world",
            "check_options",
            "key_times",
-           "leaf_tracks", "loop_periods"]
+           "lamina_key", "leaf_tracks", "loop_periods"]
 
 BRANCH_TAPER = 0.6   # top radius / base radius of the branch mesh (the bark tube)
 BRANCH_SLICES = 8
@@ -96,6 +96,8 @@ def loop_periods(rig: Any) -> list[float]:
     """The cycles (s) of every noise channel that drives ``rig`` (leaves and branches):
     when each repeats (:attr:`leafwind.noise.NoiseChannel.cycle`)."""
     drives = list(rig.leaves.drives) + list(rig.branches.drives or ())
+    if rig.flutter is not None:
+        drives += list(rig.flutter.drives)
     periods: set[float] = set()
     for d in drives:
         for ch in (*d.bank, *d.gust_lattice, d.common):
@@ -261,6 +263,23 @@ def _local(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     return leaves.evaluate(times).local
 
 
+def lamina_key(scene: Any, local: NDArray[np.float64], times: NDArray[np.float64], lo: int,
+               hi: int) -> NDArray[np.float64]:
+    """The lamina's transform in its leaf's frame: ``local · F`` with the rig's flutter
+    (:mod:`leafwind.motion.flutter`), so that the node's world is ``Poses.world``; ``local``
+    itself (the same array) without. ``local``: leaves ``lo:hi``, (n, T, 4, 4)."""
+    rig = scene.rig
+    if rig.flutter is None:
+        return local
+    out = local.copy()
+    eng = rig._engine()
+    if eng.jit:
+        eng._apply_flutter(lo, hi, times, out, lo, 0, None, None)
+        return out
+    fl, _ = rig.flutter.evaluate(times)
+    return out @ rig.flutter.mats(fl)[lo:hi]
+
+
 def leaf_tracks(scene: Any, times: NDArray[np.float64], lo: int = 0,
                 hi: int | None = None, *, jit: bool | None = None
                 ) -> tuple[NDArray, NDArray, NDArray]:
@@ -269,7 +288,8 @@ def leaf_tracks(scene: Any, times: NDArray[np.float64], lo: int = 0,
     Returns
     -------
     local : ndarray of shape (n, T, 4, 4)
-        The lamina's local motion (``Poses.local``), unscaled.
+        The lamina's transform in the leaf's frame, unscaled: ``Poses.local``, times the
+        flutter when the rig has one (:func:`lamina_key`).
     petiole : ndarray of shape (n, T, 4, 4)
         The straight petiole's rotation in the leaf frame (rigid, zero translation).
     petiole_scale : ndarray of shape (n, T, 3)
@@ -294,7 +314,7 @@ def leaf_tracks(scene: Any, times: NDArray[np.float64], lo: int = 0,
     pet_s = np.stack([np.ones_like(pet_len), np.ones_like(pet_len), pet_len], -1)
     pet_s *= scale[:, None, None]
     pet[..., :3, 2] /= pet_len[..., None]
-    return local, pet, pet_s
+    return lamina_key(scene, local, times, lo, hi), pet, pet_s
 
 
 def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
@@ -318,9 +338,14 @@ def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         tracks = {"lamina_t": np.empty((n, nt, 3)), "lamina_r": np.empty((n, nt, 4)),
                   "petiole_r": np.empty((n, nt, 4)), "petiole_s": np.empty((n, nt, 3))}
         scale = np.ascontiguousarray(scene.leaf_scale[lo:hi], dtype=np.float64)
-        kern["leaf_tracks"](local, scale, float(scene.leaf_spec.petiole_length),
-                            tracks["lamina_t"], tracks["lamina_r"], tracks["petiole_r"],
-                            tracks["petiole_s"])
+        pl = float(scene.leaf_spec.petiole_length)
+        kern["leaf_tracks"](local, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
+                            tracks["petiole_r"], tracks["petiole_s"])
+        if scene.rig.flutter is not None:  # the lamina's key with the flutter, in place
+            lam = lamina_key(scene, local, times, lo, hi)
+            kern["leaf_tracks"](lam, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
+                                np.empty((n, nt, 4)), np.empty((n, nt, 3)))
+            del lam
         del local
     else:
         local, pet, pet_s = leaf_tracks(scene, times, lo, hi, jit=jit)

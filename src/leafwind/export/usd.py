@@ -160,7 +160,7 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         lam_r, pet_r = np.empty((n, nt, 4)), np.empty((n, nt, 4))
         kern["leaf_tracks"](local, np.ascontiguousarray(scale),
                             float(scene.leaf_spec.petiole_length), lam_t, lam_r, pet_r, pet_s)
-        del local, lam_t, lam_r
+        del local, lam_t, lam_r   # the lamina's orientation is world's (flutter and all)
         q_world, q_base = np.empty((n * nt, 4)), np.empty((n * nt, 4))
         kern["quats"](world.reshape(-1, 4, 4), q_world)
         kern["quats"](base.reshape(-1, 4, 4), q_base)

@@ -84,8 +84,8 @@ def reconfiguration(speed: float) -> float:
 
 
 _PITCH = ChannelSpec(beta=1.4, period=4.0, seed=31, rate=20.0)
-_TWIST = ChannelSpec(beta=1.4, period=5.0, seed=32, rate=20.0)
-_CURL = ChannelSpec(beta=2.2, period=8.0, seed=33, rate=4.0)
+_TWIST = ChannelSpec(beta=1.4, period=3.0, seed=32, rate=20.0)
+_CURL = ChannelSpec(beta=2.2, period=6.0, seed=33, rate=4.0)
 
 
 @dataclass(frozen=True)
