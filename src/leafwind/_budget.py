@@ -61,8 +61,9 @@ GLB_MAX_BYTES = 2**32 - 1
 # Memory model (measured peak resident memory, rounded up; see docs/limits.md).
 #: Building a scene (layout + rig: frames, motion parameters, noise drives), per leaf.
 RIG_BYTES_PER_LEAF = 1200
-#: ``poses``: the arrays of the file (world, local 4×4; noise, angles, displacement).
-POSES_BYTES_PER_LEAF_FRAME = 320
+#: ``poses``: the arrays of the file (world, local 4×4; noise, angles, displacement;
+#: flutter, bend).
+POSES_BYTES_PER_LEAF_FRAME = 352
 #: ``poses``: the leaf parameters and a block of frames being computed, per leaf.
 POSES_BYTES_PER_LEAF = 1600
 #: ``poses``: the block of frames being computed (65,536 leaf-frames) and its compression.

@@ -381,7 +381,8 @@ def poses_cmd(
         bool, typer.Option("--compare-helix", help="Add the with/without coupling panel.")
     ] = False,
     dtype: Annotated[Dtype, typer.Option(
-        help="Type of world, local, noise, angles, displacement (float32: half the file, "
+        help="Type of world, local, noise, angles, displacement, flutter, bend (float32: "
+             "half the file, "
              "each value the float64 one rounded, relative error ≤ 6e-8).")
     ] = Dtype.float64,
     max_memory: Annotated[str | None, typer.Option(help=MAX_MEMORY_HELP)] = None,
@@ -393,20 +394,22 @@ def poses_cmd(
 
     
       times         (T,)           frame times, s
-      world         (L, T, 4, 4)   lamina world transform = branch · attachment · local
+      world         (L, T, 4, 4)   lamina world transform = branch · attachment · local · F
       local         (L, T, 4, 4)   T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR)
       noise         (L, 3, T)      NX, NY, NR, each in [-1, 1]
       angles        (L, T, 3)      θX, θY, θR, rad (eqs. 9, 10, 13; θX > 0: tip down)
       displacement  (L, T, 2)      SX, SY, m (eqs. 11, 12)
+      flutter       (L, T, 2)      pitch, twist of the flutter F about the lamina base, rad
+      bend          (L, T, 2)      bend, curl of the blade, rad (0 with flutter/bend off)
       WX WY WR DX DY a  (L,)       the motion parameters of each leaf
       attachment    (L, 4, 4)      leaf frame on its twig; branch_index (L,) int
       branch_parent (B,) int       parent branch (-1: the world); leaf_scale (L,)
       seed, fps, scene             scene seed, frame rate, the scene as JSON text
       bank_* ...                   every noise channel per axis (see docs/poses.md)
 
-    Every array, with bank_*: docs/poses.md. --dtype float32 stores the five motion arrays
+    Every array, with bank_*: docs/poses.md. --dtype float32 stores the seven motion arrays
     in float32 (times and parameters unchanged). The arrays are held whole until the file
-    is written (320 bytes per leaf-frame, 160 in float32): past the memory budget the
+    is written (352 bytes per leaf-frame, 176 in float32): past the memory budget the
     command refuses with the figure (docs/limits.md).
     """
     from leafwind.scene import load_scene

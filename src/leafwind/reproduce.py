@@ -30,6 +30,9 @@ __all__ = ["main", "reproduce", "tree_sway_slope"]
 
 BETAS = (1.2, 1.5, 2.0, 2.5, 2.8)
 FPS = 30.0
+#: ``[motion]`` of every scene measured here: the paper's rigid leaves (no flutter, no
+#: bend), whose equations (9)-(13) and noise the numbers are about.
+RIGID = {"flutter": 0.0, "bend": 0.0}
 
 
 @dataclass
@@ -368,7 +371,8 @@ def _finding3(doc: _Doc) -> None:
         lw = np.zeros(5)
         for preset in PRESETS:
             for seed in range(4):
-                sc = load_scene().with_(layout=layout, wind={"preset": preset}, seed=seed)
+                sc = load_scene().with_(layout=layout, wind={"preset": preset}, seed=seed,
+                                        motion=RIGID)
                 m = sc.rig.motion(t)
                 lv = sc.rig.leaves
                 ratio = np.array([
@@ -415,7 +419,7 @@ def _fig2(doc: _Doc) -> None:
             # scene's seed.
             sc = load_scene().with_(layout={"kind": "single"},
                                     wind={"gustiness": 0.0, "sync": 0.0},
-                                    motion={"a": a, "x": {"seed": 100 + seed},
+                                    motion={**RIGID, "a": a, "x": {"seed": 100 + seed},
                                             "y": {"seed": 200 + seed}, "r": {"seed": 300 + seed}})
             p = sc.rig.poses(t)
             w = p.world[0]
@@ -505,7 +509,7 @@ def _beaufort(doc: _Doc) -> None:
             "moving from about 0.5° RMS (on a 3-m tree filling a 720-p frame, a trunk's "
             "top then moves about 3 px).", "")
     t = np.arange(0.0, 30.0, 1.0 / 15.0)
-    base = load_scene().with_(layout={"kind": "canopy", "count": 300})
+    base = load_scene().with_(layout={"kind": "canopy", "count": 300}, motion=RIGID)
     rows = []
     for name, (force, speed, _, _) in PRESETS.items():
         parts, leaf, ang = _part_rms(base.with_(wind={"preset": name}), t)

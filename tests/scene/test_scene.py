@@ -72,10 +72,15 @@ def test_cli_poses_writes_the_contract(tmp_path: Path):
     z = np.load(out)
     L, T = 4, 20
     shapes = {"times": (T,), "world": (L, T, 4, 4), "local": (L, T, 4, 4),
-              "noise": (L, 3, T), "angles": (L, T, 3), "displacement": (L, T, 2)}
+              "noise": (L, 3, T), "angles": (L, T, 3), "displacement": (L, T, 2),
+              "flutter": (L, T, 2), "bend": (L, T, 2)}
     for k in POSES_ARRAYS:
         assert z[k].shape == shapes[k]
     assert np.allclose(z["angles"][..., 0], z["WX"][:, None] * z["noise"][:, 0])
+    amp = z["flutter_amplitude"]   # P, Q, B, C bound the flutter and the bend
+    assert np.all(np.abs(z["flutter"]) <= amp[:, None, :2]) and np.abs(z["flutter"]).max() > 0
+    assert np.all(np.abs(z["bend"][..., 0]) <= amp[:, None, 2])
+    assert np.all((z["bend"][..., 1] >= 0) & (z["bend"][..., 1] <= amp[:, None, 3]))
     assert int(z["seed"]) == 3
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Same seed, same bytes.

@@ -6,8 +6,10 @@ Arrays (float64 unless said), L leaves, T times, B branches:
 name            shape            meaning
 ==============  ===============  ==================================================
 times           (T,)             seconds
-world           (L, T, 4, 4)     lamina world transform = branch · attachment · local
+world           (L, T, 4, 4)     lamina world transform = branch · attachment · local · F
 local           (L, T, 4, 4)     T(SX, SY, 0) · R_Y(θY) · R_X(θX) · R_Z(θR)
+flutter         (L, T, 2)        χ, ψ (rad): the flutter F about the lamina base (0: off)
+bend            (L, T, 2)        bend, curl (rad) of the blade (0: off)
 noise           (L, 3, T)        NX, NY, NR (|N| ≤ 1)
 angles          (L, T, 3)        θX, θY, θR (rad), eqs. (9), (10), (13)
 displacement    (L, T, 2)        SX, SY (m), eqs. (11), (12)
@@ -57,7 +59,7 @@ from leafwind.errors import ConfigError
 
 __all__ = ["POSES_ARRAYS", "poses_arrays", "write_poses"]
 
-POSES_ARRAYS = ("times", "world", "local", "noise", "angles", "displacement")
+POSES_ARRAYS = ("times", "world", "local", "noise", "angles", "displacement", "flutter", "bend")
 
 #: Written beside them, in the same dtype: the branch frames (``Poses.branch``).
 BRANCH_ARRAY = "branch_world"
@@ -78,14 +80,14 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
     """The arrays of ``poses.npz`` for ``scene`` at ``times`` (default: every frame).
 
     The arrays are allocated once and filled a block of frames at a time
-    (:data:`BLOCK_LEAF_FRAMES` leaf-frames), so the peak is the file's arrays (320 bytes
-    per leaf-frame, 160 in float32) plus a bounded block; ``progress(done, total)`` is
+    (:data:`BLOCK_LEAF_FRAMES` leaf-frames), so the peak is the file's arrays (352 bytes
+    per leaf-frame, 176 in float32) plus a bounded block; ``progress(done, total)`` is
     called after each block with the frames done.
 
     ``branch_world`` (B, T, 4, 4) is :attr:`Poses.branch <leafwind.motion.Poses>`, in
     ``dtype`` too.
 
-    ``dtype="float32"`` stores the five motion arrays in float32: each value is the
+    ``dtype="float32"`` stores the seven motion arrays in float32: each value is the
     float64 one rounded to the nearest float32 (relative error ≤ 2⁻²⁴ ≈ 6e-8, docs/poses.md);
     ``times`` and the parameters stay as they are.
     """
@@ -102,16 +104,22 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
         "noise": np.empty((n_l, 3, t.size), dt),
         "angles": np.empty((n_l, t.size, 3), dt),
         "displacement": np.empty((n_l, t.size, 2), dt),
+        "flutter": np.zeros((n_l, t.size, 2), dt),
+        "bend": np.zeros((n_l, t.size, 2), dt),
     }
     n_b = len(scene.rig.branches)
     bw_out = out[BRANCH_ARRAY] = np.zeros((n_b, t.size, 4, 4), dt)
     bw_out[..., 3, 3] = 1.0
+    if scene.rig.flutter is None:  # rigid leaves: zeros, the arrays kept for every reader
+        keys = POSES_ARRAYS[1:6]
+    else:
+        keys = POSES_ARRAYS[1:]
     step = max(1, BLOCK_LEAF_FRAMES // max(1, n_l))
     eng = scene.rig._engine()
     for lo in range(0, t.size, step):
         sl = slice(lo, min(t.size, lo + step))
         if eng.jit:  # straight into the file's arrays, no block copies
-            bw = eng.poses_into(t[sl], frame0=lo, **{k: out[k] for k in POSES_ARRAYS[1:]})
+            bw = eng.poses_into(t[sl], frame0=lo, **{k: out[k] for k in keys})
             bw_out[:, sl, :3, :] = bw.reshape(n_b, -1, 3, 4)
         else:
             p = scene.poses(t[sl])
@@ -121,6 +129,9 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
             out["noise"][:, :, sl] = p.noise
             out["angles"][:, sl] = p.angles
             out["displacement"][:, sl] = p.displacement
+            if p.flutter is not None:
+                out["flutter"][:, sl] = p.flutter
+                out["bend"][:, sl] = p.bend
             del p
         if progress is not None:
             progress(sl.stop, t.size)

@@ -430,6 +430,15 @@ class Scene:
             "seed": np.array(self.config.seed), "fps": np.array(self.config.fps),
             "scene": np.array(self.config.model_dump_json()),
         }
+        fs = self.rig.flutter
+        n = self.rig.leaves.n
+        out["flutter_amplitude"] = (np.zeros((n, 4)) if fs is None else
+                                    np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1))
+        out["flutter_pivot"] = (self.leaf_spec.petiole_length * np.asarray(self.leaf_scale)
+                                * np.ones(n))
+        spec = self.leaf_spec
+        out["lamina_frame"] = np.array([spec.petiole_length, spec.lamina_length,
+                                        float(np.max(np.abs(spec.outline[:, 0])))])
         drives = self.rig.leaves.drives
         for k, ax in enumerate(AXES):
             ch = drives[k].bank[0]
