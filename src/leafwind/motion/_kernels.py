@@ -391,12 +391,13 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
         done += m
 
 
-def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, pivot, io, fo,
-             world, fl, bd, has_out):  # pragma: no cover - compiled by numba
+def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, step, pivot, io,
+             fo, world, fl, bd, has_out):  # pragma: no cover - compiled by numba
     """``world ← world · F`` for leaves ``lo:hi`` (rows ``i - io``, frames ``fo + f``):
     :class:`leafwind.motion.flutter.FlutterSet`'s angles (χ, ψ) and bend (bend, curl),
     written to ``fl`` and ``bd`` (L', T', 2) if ``has_out``. Drives 0 pitch, 1 twist,
-    2 curl; ``amp`` (4, L): P, Q, B, C."""
+    2 curl; ``amp`` (4, L): P, Q, B, C. Pitch and twist read the increment of their drive
+    over ``step`` seconds, ``(N(t) − N(t − step)) / 2``."""
     nt = times.size
     for i in range(lo, hi):
         b0, b1, b2 = base[0, i], base[1, i], base[2, i]
@@ -409,13 +410,17 @@ def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, pivot, 
         for f in range(nt):
             t = times[f]
             g = fo + f
-            chi = pa * _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
-            psi = qa * _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
+            chi = pa * (0.5 * (_cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
+                               - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
+            psi = qa * (0.5 * (_cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
+                               - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
             if has_out:
                 fl[i - io, g, 0] = chi
                 fl[i - io, g, 1] = psi
-                bd[i - io, g, 0] = -ba * _cubic(coef, b0, z0 - 1, z0, pow2,
-                                                (t - lag) * r0 + o0)
+                tl = t - lag
+                bd[i - io, g, 0] = -ba * (0.5 * (
+                    _cubic(coef, b0, z0 - 1, z0, pow2, tl * r0 + o0)
+                    - _cubic(coef, b0, z0 - 1, z0, pow2, (tl - step) * r0 + o0)))
                 bd[i - io, g, 1] = ca * (0.5 + 0.5 * _cubic(coef, b2, z2 - 1, z2, pow2,
                                                             t * r2 + o2))
             sx, cx = _sincos(chi)

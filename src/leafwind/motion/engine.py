@@ -467,7 +467,8 @@ class WorldPoseEngine:
         bd = bend if has_out else np.zeros((1, 1, 2))
         self._kernels["flutter"](lo, hi, t, pk.coef, pk.base, pk.size, pk.rate, pk.off,
                                  pk.pow2, self._fl_amp, float(self.flutter.lag),
-                                 self.flutter.pivot, io, fo, world, fl, bd, has_out)
+                                 float(self.flutter.step), self.flutter.pivot, io, fo, world,
+                                 fl, bd, has_out)
 
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:

@@ -9,17 +9,18 @@ paper's local motion::
 with ``p`` the petiole length (× the leaf's scale), χ the pitch of the blade about its
 across axis X and ψ its twist about the midrib. ``local`` stays eqs. (9)-(13) exactly;
 the pivot at the lamina's base keeps the straight petiole (drawn from ``local``) joined
-to the blade. Each angle is its amplitude times a fast bounded noise channel of its own,
-read at a per-leaf time offset::
+to the blade. Each angle is its amplitude times the increment of a fast, low-β bounded
+noise channel of its own over ``step`` seconds (a band around 1 / (2 step)), read at a
+per-leaf time offset::
 
-    χ = P · N_P(t),   ψ = Q · N_Q(t)
+    χ = P · B_P(t),   ψ = Q · B_Q(t),   B(t) = (N(t) − N(t − step)) / 2
 
 The bend is a deformation of the blade (:func:`bend_lamina`), two numbers per leaf and
 frame: the angle the midrib turns from base to tip, which lags the base's pitch by
 ``lag`` seconds (the tip follows the base late), and the roll of the margins towards the
 upper side (reconfiguration: the blade curls into a trough, then a cone, in strong wind)::
 
-    bend = −B · N_P(t − lag),   curl = C · (1 + N_C(t)) / 2
+    bend = −B · B_P(t − lag),   curl = C · (1 + N_C(t)) / 2
 
 so ``|χ| ≤ P``, ``|ψ| ≤ Q``, ``|bend| ≤ B``, ``0 ≤ curl ≤ C``. How the amplitudes follow
 the wind speed, and why: docs/method.md, "Flutter and bend".
@@ -83,8 +84,8 @@ def reconfiguration(speed: float) -> float:
     return x / (1.0 + x)
 
 
-_PITCH = ChannelSpec(beta=1.4, period=4.0, seed=31, rate=20.0)
-_TWIST = ChannelSpec(beta=1.4, period=3.0, seed=32, rate=20.0)
+_PITCH = ChannelSpec(beta=1.2, period=4.0, seed=31, rate=24.0)
+_TWIST = ChannelSpec(beta=1.2, period=3.0, seed=32, rate=24.0)
 _CURL = ChannelSpec(beta=2.2, period=6.0, seed=33, rate=4.0)
 
 
@@ -107,18 +108,24 @@ class FlutterParams:
         Amplitude C of the margins' roll, radians, fully reconfigured, at strength 1.
     lag : float
         Seconds the tip's bend lags the base's pitch.
+    step : float
+        The flutter is a channel's increment over ``step`` seconds, ``(N(t) − N(t −
+        step)) / 2``: a band-pass of the 1/f^β noise whose power peaks near
+        ``1 / (2 step)`` (5 Hz at 0.1 s) and vanishes at 0 Hz, so the flutter adds to the
+        rigid motion's spectrum where leaf flutter is measured, not under it.
     pitch_channel, twist_channel, curl_channel : ChannelSpec
         Their noise: fast, low-β channels for the flutter (content from 1/period to
         about rate/2), a slow one for the curl.
     """
 
     flutter: float = 1.0
-    pitch: float = 0.10
-    twist: float = 0.16
+    pitch: float = 0.25
+    twist: float = 0.35
     bend: float = 1.0
-    bend_angle: float = 0.35
+    bend_angle: float = 0.6
     curl_angle: float = 1.2
     lag: float = 0.06
+    step: float = 0.1
     pitch_channel: ChannelSpec = field(default=_PITCH)
     twist_channel: ChannelSpec = field(default=_TWIST)
     curl_channel: ChannelSpec = field(default=_CURL)
@@ -130,6 +137,7 @@ class FlutterParams:
             check_real(name, getattr(self, name), lo=0.0, hi=math.pi / 2, error=MotionError)
         check_real("curl_angle", self.curl_angle, lo=0.0, hi=math.pi, error=MotionError)
         check_real("lag", self.lag, lo=0.0, hi=1.0, error=MotionError)
+        check_real("step", self.step, lo=0.0, hi=1.0, lo_open=True, error=MotionError)
         for name in ("pitch_channel", "twist_channel", "curl_channel"):
             if not isinstance(getattr(self, name), ChannelSpec):
                 raise MotionError(param=name, value=getattr(self, name),
@@ -197,6 +205,9 @@ class FlutterSet:
         The amplitudes P, Q, B, C of each leaf (after the wind and the strengths), rad.
     lag : float
         Seconds the bend lags the pitch.
+    step : float
+        Seconds between the two reads whose difference is the flutter (its power peaks
+        near ``1 / (2 step)``).
     pivot : float or array_like of shape (L,)
         Lamina base along the leaf's Z, metres (petiole length × leaf scale).
     drives : tuple of 3 ChannelDrive
@@ -204,7 +215,7 @@ class FlutterSet:
     """
 
     def __init__(self, *, pitch: ArrayLike, twist: ArrayLike, bend: ArrayLike,
-                 curl: ArrayLike, lag: float, pivot: ArrayLike,
+                 curl: ArrayLike, lag: float, step: float, pivot: ArrayLike,
                  drives: tuple[ChannelDrive, ...]) -> None:
         if len(drives) != 3 or not all(isinstance(d, ChannelDrive) for d in drives):
             raise MotionError("drives must be three ChannelDrive objects (pitch, twist, curl)")
@@ -218,6 +229,7 @@ class FlutterSet:
         self.bend = _leaf_array("bend", bend, n, lo=0.0, hi=math.pi / 2)
         self.curl = _leaf_array("curl", curl, n, lo=0.0, hi=math.pi)
         self.lag = check_real("lag", lag, lo=0.0, hi=1.0, error=MotionError)
+        self.step = check_real("step", step, lo=0.0, hi=1.0, lo_open=True, error=MotionError)
         self.pivot = _leaf_array("pivot", pivot, n, lo=0.0)
         self.drives = tuple(drives)
 
@@ -236,14 +248,18 @@ class FlutterSet:
         if t.ndim != 1 or not np.all(np.isfinite(t)):
             raise MotionError(param="times", value=f"shape {t.shape}",
                               allowed="a finite 1-D array")
-        npit, ntw, ncu = (d(t) for d in self.drives)
         fl = np.empty((self.n, t.size, 2))
-        fl[..., 0] = self.pitch[:, None] * npit
-        fl[..., 1] = self.twist[:, None] * ntw
+        fl[..., 0] = self.pitch[:, None] * self._band(0, t)
+        fl[..., 1] = self.twist[:, None] * self._band(1, t)
         bd = np.empty((self.n, t.size, 2))
-        bd[..., 0] = -self.bend[:, None] * self.drives[0](t - self.lag)
-        bd[..., 1] = self.curl[:, None] * (0.5 + 0.5 * ncu)
+        bd[..., 0] = -self.bend[:, None] * self._band(0, t - self.lag)
+        bd[..., 1] = self.curl[:, None] * (0.5 + 0.5 * self.drives[2](t))
         return fl, bd
+
+    def _band(self, k: int, t: NDArray) -> NDArray:
+        """``(N(t) − N(t − step)) / 2`` of drive ``k``: its increments, |·| ≤ 1."""
+        d = self.drives[k]
+        return 0.5 * (d(t) - d(t - self.step))
 
     def mats(self, flutter: NDArray) -> NDArray[np.float64]:
         """``F`` (L, T, 4, 4) of flutter angles (L, T, 2) (:func:`mat_flutter`)."""
@@ -292,7 +308,7 @@ def build_flutter(n: int, params: FlutterParams, *, speed: float, pivot: ArrayLi
             offset = spec.period * og.random(n)
         drives.append(ChannelDrive(bank, index, offset))
     return FlutterSet(pitch=pitch, twist=twist, bend=bend, curl=curl, lag=params.lag,
-                      pivot=pivot, drives=tuple(drives))
+                      step=params.step, pivot=pivot, drives=tuple(drives))
 
 
 def _sinc(a: NDArray) -> NDArray:

@@ -156,7 +156,13 @@ in vec4 i_fchan;   // channel rows pitch, twist, curl; pivot (lamina base, m)
 in vec4 i_foff;    // time offsets pitch, twist, curl
 in vec4 i_famp;    // amplitudes P, Q, B, C
 uniform float u_flutter_lag;
+uniform float u_flutter_step;
 out vec4 tf_bend;  // (bend, curl, 0, 0): the lamina draws' i_bend
+
+// FlutterSet._band: the channel's increment over u_flutter_step, halved (|.| <= 1).
+float flutter_band(float row, float t) {
+    return 0.5 * (chan_eval(row, t) - chan_eval(row, t - u_flutter_step));
+}
 #endif
 #else
 in vec4 i_tr0; in vec4 i_tr1; in vec4 i_tr2;
@@ -201,12 +207,12 @@ void main() {
     tf_p0 = P[0]; tf_p1 = P[1]; tf_p2 = P[2]; tf_p3 = P[3];
 #ifdef FLUTTER
     // leafwind.motion.flutter: F about the lamina base (i_fchan.w), after local.
-    float chi = i_famp.x * chan_eval(i_fchan.x, u_time + i_foff.x);
-    float psi = i_famp.y * chan_eval(i_fchan.y, u_time + i_foff.y);
+    float chi = i_famp.x * flutter_band(i_fchan.x, u_time + i_foff.x);
+    float psi = i_famp.y * flutter_band(i_fchan.y, u_time + i_foff.y);
     mat4 F = mat4(rot_x(chi) * rot_z(psi));
     F[3] = vec4(0.0, sin(chi) * i_fchan.w, i_fchan.w * (1.0 - cos(chi)), 1.0);
     M = base * local * F * scale;
-    tf_bend = vec4(-i_famp.z * chan_eval(i_fchan.x, u_time - u_flutter_lag + i_foff.x),
+    tf_bend = vec4(-i_famp.z * flutter_band(i_fchan.x, u_time - u_flutter_lag + i_foff.x),
                    i_famp.w * (0.5 + 0.5 * chan_eval(i_fchan.z, u_time + i_foff.z)),
                    0.0, 0.0);
 #endif
