@@ -52,6 +52,8 @@ PARAMS: tuple[Param, ...] = (
     Param("motion.dx", "DX (m)", 0.0, 0.05, "%.4f"),
     Param("motion.dy", "DY (m)", 0.0, 0.05, "%.4f"),
     Param("motion.a", "a (helix)", -2.0, 2.0, "%.2f"),
+    Param("motion.flutter", "flutter", 0.0, 2.0, "%.2f"),
+    Param("motion.bend", "bend", 0.0, 2.0, "%.2f"),
     Param("layout.count", "leaves (canopy, each tree)", 1, 20000, "%d", integer=True),
     Param("layout.pairs", "pairs per twig", 1, 10, "%d", integer=True),
     Param("seed", "scene seed", 0, 1000, "%d", integer=True),
