@@ -66,6 +66,14 @@ class LeafSpec:
         """Extent of the lamina across, metres."""
         return float(np.ptp(self.outline[:, 0]))
 
+    @property
+    def lamina_frame(self) -> tuple[float, float, float]:
+        """The lamina's base along Z (the petiole length), its length and its half width
+        (the largest ``|x|`` of the outline), metres: the frame the blade bends in
+        (:func:`leafwind.motion.bend_lamina`'s ``base``, ``length``, ``width``)."""
+        return (float(self.petiole_length), self.lamina_length,
+                float(np.max(np.abs(self.outline[:, 0]))))
+
     def with_outline(self, outline: ArrayLike) -> LeafSpec:
         """The same petiole with another outline."""
         return LeafSpec(np.asarray(outline), self.petiole_length, self.petiole_base_radius,

@@ -436,9 +436,7 @@ class Scene:
                                     np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1))
         out["flutter_pivot"] = (self.leaf_spec.petiole_length * np.asarray(self.leaf_scale)
                                 * np.ones(n))
-        spec = self.leaf_spec
-        out["lamina_frame"] = np.array([spec.petiole_length, spec.lamina_length,
-                                        float(np.max(np.abs(spec.outline[:, 0])))])
+        out["lamina_frame"] = np.array(self.leaf_spec.lamina_frame)
         drives = self.rig.leaves.drives
         for k, ax in enumerate(AXES):
             ch = drives[k].bank[0]
