@@ -1,6 +1,6 @@
 """Render benchmarks: CPU time per frame with GPU motion vs leaf count, animated vs static,
-the filmic look's frame time vs the classic look's, and the render job's wall time vs
-render-only and encode-only (same run, ratios)."""
+the filmic look's frame time vs the classic look's, flutter and bend vs the rigid leaves,
+and the render job's wall time vs render-only and encode-only (same run, ratios)."""
 
 from __future__ import annotations
 
@@ -173,6 +173,54 @@ def _look_rows(ctx, quick: bool) -> list[dict]:
     return rows
 
 
+def _frame_pair(a_r, b_r, frames: int, *, pose_only: bool = False) -> tuple[float, float]:
+    """Median seconds a frame (drawn and finished, no read-back) of two renderers, frame
+    by frame in turn, the first of each pair alternating, after one warm-up pair.
+    ``pose_only``: the GPU pose pass alone (every leaf's and twig's matrices)."""
+    ta, tb = [], []
+    order = [(a_r, ta), (b_r, tb)]
+    for i in range(frames + 1):
+        t = (i + 1) / 30
+        for r, acc in order:
+            a = time.perf_counter()
+            if pose_only:
+                r._bind()
+                r._pose_pass(t)
+            else:
+                r.render_to_fbo(t)
+            r.ctx.finish()
+            if i:
+                acc.append(time.perf_counter() - a)
+        order.reverse()
+    return float(np.median(ta)), float(np.median(tb))
+
+
+def flutter_rows(ctx, size: tuple[int, int], frames: int, sizes=(1, 10_000)) -> list[dict]:
+    """GPU-path frame time with flutter and bend (the pose pass's F and bend parameters,
+    the vertex shader's bend of every lamina vertex) against the same scene's rigid leaves
+    (``[motion] flutter = 0, bend = 0``: today's motion), interleaved frame by frame."""
+    from leafwind.render import Renderer
+
+    rows = []
+    for n in sizes:
+        sc = _scene(n)
+        on = Renderer(sc, size=size, samples=0, shadow_size=1024, ctx=ctx)
+        off = Renderer(sc.with_(motion={"flutter": 0.0, "bend": 0.0}), size=size, samples=0,
+                       shadow_size=1024, ctx=ctx)
+        try:
+            a, b = _frame_pair(on, off, frames)
+            pa, pb = _frame_pair(on, off, 4 * frames, pose_only=True)
+            rows.append({"bench": "flutter_bend_vs_rigid", "leaves": n,
+                         "ms_flutter": 1e3 * a, "ms_rigid": 1e3 * b, "ratio": a / b,
+                         "pose_pass_us_flutter": 1e6 * pa, "pose_pass_us_rigid": 1e6 * pb,
+                         "pose_pass_ratio": pa / pb,
+                         "motion": on.motion_used, "triangles": on.triangles_per_frame})
+        finally:
+            on.release()
+            off.release()
+    return rows
+
+
 def run(quick: bool = False) -> list[dict]:
     from leafwind.export.video import open_sink
     from leafwind.render import Renderer, create_context
@@ -189,6 +237,7 @@ def run(quick: bool = False) -> list[dict]:
     anim, stat = _fps_pair(r, rs, frames)
     rows.append({"bench": "animated_vs_static", "leaves": 10_000, "fps_animated": anim,
                  "fps_static": stat, "ratio": anim / stat})
+    rows += flutter_rows(ctx, size, frames)
     # Free the canopies (and the shared context's rasteriser threads) before timing the
     # job: left alive, they cost the job ~10 % (its own context runs beside them).
     r.release()

@@ -96,6 +96,16 @@ def measure(n: int, size: tuple[int, int], frames: int, quality: str, ctx, *,
             out[f"fps_{k}"] = 1.0 / float(np.median(v[2:]))
         out["gpu_vs_cpu_motion_draw"] = out["fps_gpu_draw"] / out["fps_cpu_draw"]
         out["gpu_vs_cpu_motion_read"] = out["fps_gpu_read"] / out["fps_cpu_read"]
+        if sc.rig.flutter is not None:  # flutter + bend against the rigid leaves, GPU path
+            from bench.bench_render import _frame_pair
+
+            rs["rigid"] = Renderer(sc.with_(motion={"flutter": 0.0, "bend": 0.0}), size=size,
+                                   samples=samples, shadow_size=shadow, detail=detail,
+                                   ctx=ctx, motion="gpu")
+            fl, rigid = _frame_pair(rs["gpu"], rs["rigid"], frames)
+            out["ms_gpu_flutter_draw"] = 1e3 * fl
+            out["ms_gpu_rigid_draw"] = 1e3 * rigid
+            out["flutter_vs_rigid_draw"] = fl / rigid
     finally:
         for r in rs.values():
             r.release()
