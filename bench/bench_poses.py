@@ -9,6 +9,9 @@ Rows, for a procedural canopy of n leaves over a block of frames (output ≤ ~64
 - ``poses_update_numpy``: the numpy engine (``jit=False``, the fallback without numba).
 - ``poses_update_f32trig``: ``trig="single"`` (float32 sin/cos on the numpy path; the
   compiled kernel is float64-accurate either way).
+- ``poses_update_flutter``: the same rig with flutter and bend (``world · F``, the
+  default of a scene; the rows above are the paper's rigid leaves), in one thread, with
+  its ratio to ``poses_update_1thread`` as ``vs_rigid``.
 
 The compiled kernels are compiled (or loaded from numba's cache) in the warm-up call,
 which is not timed.
@@ -21,8 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from bench._timing import interleaved_min
-from leafwind.motion import Wind, build_rig, canopy
+from leafwind.motion import FlutterParams, Rig, Wind, build_rig, canopy
 from leafwind.motion.engine import WorldPoseEngine
+from leafwind.motion.flutter import build_flutter
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -36,25 +40,30 @@ def run(quick: bool = False) -> list[dict]:
         src = np.ones_like(out)
         one = WorldPoseEngine(rig, threads=1)
         nojit = WorldPoseEngine(rig, jit=False)
+        fl_rig = Rig(rig.branches, rig.leaves, rig.branch_index, rig.attachment,
+                     build_flutter(n, FlutterParams(), speed=4.5, pivot=0.035, rng=0))
+        fl_one = WorldPoseEngine(fl_rig, threads=1)
         fns = {
             "write": lambda out=out, src=src: np.copyto(out, src),
             "local": lambda rig=rig, times=times: rig.leaves.evaluate(times),
             "world": lambda rig=rig, times=times: rig.poses(times),
             "update": lambda rig=rig, times=times, out=out: rig.world(times, out=out),
             "update_1thread": lambda one=one, times=times, out=out: one.world(times, out=out),
+            "update_flutter": lambda e=fl_one, times=times, out=out: e.world(times, out=out),
             "update_numpy": lambda e=nojit, times=times, out=out: e.world(times, out=out),
             "update_f32trig": lambda rig=rig, times=times, out=out: rig.world(
                 times, out=out, trig="single"),
         }
         best = interleaved_min(fns, repeats=2 if quick or n >= 1_000_000 else 4)
-        for name in ("update", "update_1thread", "update_numpy", "update_f32trig", "local",
-                     "world"):
+        for name in ("update", "update_1thread", "update_flutter", "update_numpy",
+                     "update_f32trig", "local", "world"):
             rows.append({
                 "name": f"poses_{name}", "n": n, "frames": frames,
                 "ns_per_leaf_frame": best[name] / (n * frames) * 1e9,
                 "write_ns_per_leaf_frame": best["write"] / (n * frames) * 1e9,
                 "ratio": best[name] / best["write"],
             })
+        rows[-5]["vs_rigid"] = best["update_flutter"] / best["update_1thread"]
     return rows + run_bake(quick)
 
 

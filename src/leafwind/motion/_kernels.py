@@ -397,46 +397,72 @@ def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, step, p
     :class:`leafwind.motion.flutter.FlutterSet`'s angles (χ, ψ) and bend (bend, curl),
     written to ``fl`` and ``bd`` (L', T', 2) if ``has_out``. Drives 0 pitch, 1 twist,
     2 curl; ``amp`` (4, L): P, Q, B, C. Pitch and twist read the increment of their drive
-    over ``step`` seconds, ``(N(t) − N(t − step)) / 2``."""
+    over ``step`` seconds, ``(N(t) − N(t − step)) / 2``. Blocks of leaf-frames as in
+    :func:`_leaves`: the angles first, their sin/cos in one vectorised pass, then the
+    products."""
     nt = times.size
-    for i in range(lo, hi):
-        b0, b1, b2 = base[0, i], base[1, i], base[2, i]
-        z0, z1, z2 = size[0, i], size[1, i], size[2, i]
-        r0, r1, r2 = rate[0, i], rate[1, i], rate[2, i]
-        o0, o1, o2 = off[0, i], off[1, i], off[2, i]
-        pa, qa, ba, ca = amp[0, i], amp[1, i], amp[2, i], amp[3, i]
-        pv = pivot[i]
-        wo = world[i - io]
-        for f in range(nt):
+    blk = _BLK
+    ang = np.zeros(2 * blk)
+    sn = np.zeros(2 * blk)
+    cs = np.zeros(2 * blk)
+    total = (hi - lo) * nt
+    i0 = lo
+    f0 = 0
+    done = 0
+    while done < total:
+        m = min(blk, total - done)
+        i = i0
+        f = f0
+        for jj in range(m):
             t = times[f]
-            g = fo + f
-            chi = pa * (0.5 * (_cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
-                               - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
-            psi = qa * (0.5 * (_cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
-                               - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
+            b0, z0, r0, o0 = base[0, i], size[0, i], rate[0, i], off[0, i]
+            b1, z1, r1, o1 = base[1, i], size[1, i], rate[1, i], off[1, i]
+            ang[jj] = amp[0, i] * (0.5 * (
+                _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
+                - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
+            ang[blk + jj] = amp[1, i] * (0.5 * (
+                _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
+                - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
             if has_out:
-                fl[i - io, g, 0] = chi
-                fl[i - io, g, 1] = psi
+                g = fo + f
+                fl[i - io, g, 0] = ang[jj]
+                fl[i - io, g, 1] = ang[blk + jj]
                 tl = t - lag
-                bd[i - io, g, 0] = -ba * (0.5 * (
+                bd[i - io, g, 0] = -amp[2, i] * (0.5 * (
                     _cubic(coef, b0, z0 - 1, z0, pow2, tl * r0 + o0)
                     - _cubic(coef, b0, z0 - 1, z0, pow2, (tl - step) * r0 + o0)))
-                bd[i - io, g, 1] = ca * (0.5 + 0.5 * _cubic(coef, b2, z2 - 1, z2, pow2,
-                                                            t * r2 + o2))
-            sx, cx = _sincos(chi)
-            sz, cz = _sincos(psi)
-            f00, f01 = cz, -sz
-            f10, f11, f12 = cx * sz, cx * cz, -sx
-            f20, f21, f22 = sx * sz, sx * cz, cx
+                b2, z2 = base[2, i], size[2, i]
+                bd[i - io, g, 1] = amp[3, i] * (0.5 + 0.5 * _cubic(
+                    coef, b2, z2 - 1, z2, pow2, t * rate[2, i] + off[2, i]))
+            f += 1
+            if f == nt:
+                f = 0
+                i += 1
+        _sincos_block(ang, sn, cs, 2 * blk)
+        i = i0
+        f = f0
+        for jj in range(m):
+            sx, cx = sn[jj], cs[jj]
+            sz, cz = sn[blk + jj], cs[blk + jj]
+            pv = pivot[i]
+            f10, f11 = cx * sz, cx * cz
+            f20, f21 = sx * sz, sx * cz
             t1 = sx * pv
             t2 = pv * (1.0 - cx)
-            w = wo[g]
+            w = world[i - io, fo + f]
             for r in range(3):
                 q0, q1, q2 = w[r, 0], w[r, 1], w[r, 2]
-                w[r, 0] = q0 * f00 + q1 * f10 + q2 * f20
-                w[r, 1] = q0 * f01 + q1 * f11 + q2 * f21
-                w[r, 2] = q1 * f12 + q2 * f22
+                w[r, 0] = q0 * cz + q1 * f10 + q2 * f20
+                w[r, 1] = q1 * f11 + q2 * f21 - q0 * sz
+                w[r, 2] = q2 * cx - q1 * sx
                 w[r, 3] = w[r, 3] + q1 * t1 + q2 * t2
+            f += 1
+            if f == nt:
+                f = 0
+                i += 1
+        i0 = i
+        f0 = f
+        done += m
 
 
 def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
