@@ -31,7 +31,7 @@ def _band_power(world: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def test_flutter_raises_the_2_8_hz_power_of_the_rotation_and_is_gone_when_off():
-    t = np.arange(0.0, 16.0, 1.0 / FPS)
+    t = np.arange(0.0, 12.0, 1.0 / FPS)
     ratios = {}
     for preset in ("light-air", "gale"):
         r = []

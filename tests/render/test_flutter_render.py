@@ -60,9 +60,9 @@ def test_rigid_leaves_draw_the_rest_lamina(gl, scene):
 
 def test_bend_and_flutter_change_the_picture_only_where_the_leaf_is(gl, scene):
     sc = scene.with_(wind=WINDY)
-    on = Renderer(sc, size=(96, 72), ctx=gl, samples=0, shadow_size=512, shadows=False)
-    off = Renderer(sc.with_(motion={"flutter": 0.0, "bend": 0.0}), size=(96, 72), ctx=gl,
-                   samples=0, shadow_size=512, shadows=False)
+    on = Renderer(sc, size=(64, 48), ctx=gl, samples=0, shadow_size=256, shadows=False)
+    off = Renderer(sc.with_(motion={"flutter": 0.0, "bend": 0.0}), size=(64, 48), ctx=gl,
+                   samples=0, shadow_size=256, shadows=False)
     try:
         a = on.render(2.0).astype(int)
         b = off.render(2.0).astype(int)
