@@ -90,7 +90,8 @@ def test_a_budget_message_names_the_flags_the_command_takes(tmp_path, capsys, ne
     f = _scene(tmp_path, CANOPY_10M)
     assert _run("poses", f, "-o", tmp_path / "p.npz") == 1
     msg = _one_error(capsys)
-    assert msg.startswith("poses would need about ") and " GiB of memory (" in msg
+    assert msg.startswith("poses would need about ")
+    assert " GiB of memory (" in msg or " TiB of memory (" in msg   # 10^7 leaves: ~1 TiB
     assert msg.endswith("lower layout.count, --duration or --fps, or raise --max-memory")
     assert "this process may use, by " in msg  # where the default budget came from
 

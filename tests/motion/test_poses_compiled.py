@@ -83,9 +83,12 @@ def test_poses_file_branch_world_is_every_branch_in_order():
     assert np.all(arrays["branch_world"][0, :, :3, 3] == 0.0)
     assert np.array_equal(arrays["branch_parent"], sc.rig.branches.parent)
     assert arrays["branch_parent"][0] == -1
-    # world = branch_world[leaf's twig] · attachment · local
+    # world = branch_world[leaf's twig] · attachment · local · F (the flutter, from the file)
+    from leafwind.motion import mat_flutter
+
     bi = arrays["branch_index"]
-    w = arrays["branch_world"][bi] @ arrays["attachment"][:, None] @ arrays["local"]
+    f = mat_flutter(arrays["flutter"], arrays["flutter_pivot"][:, None])
+    w = arrays["branch_world"][bi] @ arrays["attachment"][:, None] @ arrays["local"] @ f
     np.testing.assert_allclose(w, arrays["world"], atol=1e-12, rtol=0)
 
 
