@@ -11,8 +11,13 @@ from leafwind.render import Renderer
 WINDY = {"preset": "strong-breeze"}
 
 
+_IDX = {"lamina": "_full_idx", "mid": "_mid_idx", "lod": "_lod_idx"}
+# The canopy's 40 leaves at one level: the middle (no card) or the card (its default).
+_LEVELS = {"mid": {"lod_pixels": 0.0, "mid_pixels": 1e9}, "lod": {}}
+
+
 def _reference(r: Renderer, sc, t: float, mesh: str) -> np.ndarray:
-    idx = r._full_idx if mesh == "lamina" else r._lod_idx
+    idx = getattr(r, _IDX[mesh])
     p = sc.rig.poses(np.array([t]))
     base, length, width = r.lamina_frame()
     return bend_lamina(r.lamina_meshes[mesh].positions, p.bend[idx, 0], base=base,
@@ -21,13 +26,16 @@ def _reference(r: Renderer, sc, t: float, mesh: str) -> np.ndarray:
 
 @pytest.mark.parametrize("motion", ["gpu", "cpu"])
 @pytest.mark.parametrize("layout,mesh", [(None, "lamina"),
+                                         ({"kind": "canopy", "count": 40}, "mid"),
                                          ({"kind": "canopy", "count": 40}, "lod")])
 def test_drawn_vertices_are_bend_lamina_of_the_cpu_poses(gl, scene, motion, layout, mesh):
+    """Every level of detail's lamina vertices, as drawn, against the numpy reference."""
     sc = scene.with_(wind=WINDY) if layout is None else scene.with_(wind=WINDY, layout=layout)
-    r = Renderer(sc, size=(32, 32), motion=motion, ctx=gl, samples=0, shadow_size=256)
+    r = Renderer(sc, size=(32, 32), motion=motion, ctx=gl, samples=0, shadow_size=256,
+                 **_LEVELS.get(mesh, {}))
     try:
         assert r.motion == motion
-        idx = r._full_idx if mesh == "lamina" else r._lod_idx
+        idx = getattr(r, _IDX[mesh])
         assert idx.size > 0
         moved = 0.0
         for t in (0.0, 3.3, 7.1):
