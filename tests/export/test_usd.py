@@ -15,8 +15,8 @@ from leafwind.cli import main
 from leafwind.errors import ExportError
 from leafwind.export.usd import save_usd
 from leafwind.motion import mat_petiole_straight
-from leafwind.scene import Scene
-from leafwind.scene.config import load_scene_config, parse_scene_config
+from leafwind.scene import Scene, SceneConfig
+from leafwind.scene.config import parse_scene_config
 
 pxr = pytest.importorskip("pxr", reason="usd-core is in the dev extra: pip install -e '.[dev]'")
 from pxr import Usd, UsdGeom  # noqa: E402
@@ -27,7 +27,7 @@ def scene(**cfg) -> Scene:
 
 
 SCENES = {
-    "default": lambda: Scene(load_scene_config()).with_(duration=1.0),
+    "default": lambda: Scene(SceneConfig()).with_(duration=1.0),
     "twig": lambda: scene(seed=3, duration=1.0, fps=30.0,
                           layout={"kind": "twig", "pairs": 3, "variation": 0.3}),
     "canopy200": lambda: scene(seed=5, duration=0.5, fps=24.0,

@@ -154,9 +154,9 @@ def test_field_checks_its_input():
 
 def test_scene_key_sets_the_length():
     from leafwind.errors import ConfigError
-    from leafwind.scene import Scene
+    from leafwind.scene import Scene, SceneConfig
 
-    sc = Scene.default().with_(layout={"kind": "canopy", "count": 40})
+    sc = Scene(SceneConfig()).with_(layout={"kind": "canopy", "count": 40})
     assert sc.wind.correlation_length == Wind.preset("gentle-breeze").correlation_length
     one = sc.with_(wind={"gust_length": math.inf})
     assert all(len(d.gust_lattice) == 1 for d in one.rig.leaves.drives)

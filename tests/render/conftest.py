@@ -33,6 +33,8 @@ def gl():
 
 @pytest.fixture(scope="session")
 def scene():
-    from leafwind.scene import Scene
+    from leafwind.scene import Scene, SceneConfig
 
-    return Scene.default()
+    # The single leaf, every key at its default (the paper's setting; the embedded
+    # default scene is a branch, tested by the examples and the CLI).
+    return Scene(SceneConfig())

@@ -32,7 +32,7 @@ def test_loop_poses_repeat_after_the_duration(name, duration):
 
 def test_loop_is_off_by_default_and_keeps_the_motion():
     assert SceneConfig().loop is False and load_scene_config().loop is False
-    off, on = Scene.default(), Scene.default().with_(loop=True)
+    off, on = Scene(SceneConfig()), Scene(SceneConfig()).with_(loop=True)
     t = off.times()
     # Default periods 6, 8, 5 s: a 10 s clip does not loop without the option.
     assert np.abs(off.poses(t).world - off.poses(t + 10.0).world).max() > 1e-3

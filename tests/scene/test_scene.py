@@ -19,19 +19,37 @@ from leafwind.scene import (
 )
 
 
-def test_default_text_is_the_model_defaults():
-    data = tomllib.loads(default_scene_text())
-    assert load_scene_config() == SceneConfig()
+#: What the embedded default scene sets beyond the model's defaults (marked "this scene").
+DEFAULT_SCENE = {"layout": {"kind": "tree", "preset": "branch"},
+                 "wind": {"preset": "moderate-breeze"}}
+
+
+def test_default_text_is_the_model_defaults_but_three_keys():
+    text = default_scene_text()
+    data = tomllib.loads(text)
+    assert load_scene_config() == SceneConfig.model_validate(DEFAULT_SCENE)
+    assert load_scene_config() != SceneConfig()
+    assert text.count("# this scene") == 3
     # Every section of the model appears in the file; [camera] commented out, because its
     # default depends on the layout.
     assert set(SceneConfig.model_fields) - {"camera"} <= set(data)
     assert "camera" not in data and "# [camera]" in default_scene_text()
 
 
-def test_default_scene_is_one_leaf_on_a_twig_with_the_species_motion():
-    s = Scene.default()
+def test_model_defaults_are_one_leaf_on_a_twig_with_the_species_motion():
+    s = Scene(SceneConfig())
     assert s.n_leaves == 1 and len(s.rig.branches) == 1
     assert s.motion_params == LeafMotionParams()
+    assert s.times().size == 300
+
+
+def test_default_scene_is_the_branch_in_a_moderate_breeze():
+    s = Scene.default()
+    assert s.config.layout.kind == "tree" and s.config.layout.preset == "branch"
+    assert 30 <= s.n_leaves <= 80                     # the issue's close-up branch
+    assert s.wind.speed == 7.0                        # Beaufort 4
+    assert s.motion_params == LeafMotionParams()      # the species' motion
+    assert s.config.motion.flutter > 0 and s.config.motion.bend > 0
     assert s.times().size == 300
 
 
@@ -111,5 +129,5 @@ def test_cli_scene_default_and_check(tmp_path: Path, capsys):
     f.write_text(text)
     assert _run(["scene", "check", f]) == 0
     assert "ok" in capsys.readouterr().out
-    assert load_scene(f).config == SceneConfig()
+    assert load_scene(f).config == load_scene_config()
     assert _run(["scene", "check", tmp_path / "missing.toml"]) == 1

@@ -36,9 +36,11 @@ def test_default_file_leaves_the_camera_to_the_layout():
     assert single.camera.position == (0.21, 0.015, 0.19)
     assert single.camera.target == (0.13, 0.035, 0.0)
     assert "camera" in single.model_fields_set
-    assert "camera" in Scene.default().config.model_fields_set
+    assert "camera" in Scene(SceneConfig()).config.model_fields_set
+    # The embedded scene (a branch) is framed on its bounds.
+    assert "camera" not in Scene.default().config.model_fields_set
     # The default file with kind = "canopy": no camera, so the renderer frames the tree.
-    canopy_text = default_scene_text().replace('kind = "single"', 'kind = "canopy"')
+    canopy_text = default_scene_text().replace('kind = "tree"', 'kind = "canopy"')
     canopy = load_scene_config(text=canopy_text)
     assert canopy.layout.kind == "canopy" and "camera" not in canopy.model_fields_set
     # An explicit camera stays set for every layout.
@@ -52,9 +54,9 @@ def test_with_keeps_an_unset_camera_unset(tmp_path):
     s = load_scene(f).with_(seed=3, duration=1.0)
     assert "camera" not in s.config.model_fields_set
     # From the single leaf to a canopy: its default camera does not follow.
-    c = Scene.default().with_(layout={"kind": "canopy", "count": 20})
+    c = Scene(SceneConfig()).with_(layout={"kind": "canopy", "count": 20})
     assert "camera" not in c.config.model_fields_set
-    assert "camera" in Scene.default().with_(seed=1).config.model_fields_set
+    assert "camera" in Scene(SceneConfig()).with_(seed=1).config.model_fields_set
 
 
 def test_renderer_camera_per_layout():
@@ -72,7 +74,7 @@ def test_renderer_camera_per_layout():
         r.bounds = scene_bounds(scene)
         return r._scene_camera(scene)
 
-    cam = camera(Scene.default())
+    cam = camera(Scene(SceneConfig()))
     assert cam.eye == (0.21, 0.015, 0.19) and cam.target == (0.13, 0.035, 0.0)
     canopy = Scene(SceneConfig.model_validate({"layout": {"kind": "canopy", "count": 50}}))
     assert np.linalg.norm(np.subtract(camera(canopy).eye, camera(canopy).target)) > 3

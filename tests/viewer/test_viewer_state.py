@@ -36,7 +36,7 @@ def test_every_slider_edits_its_key_and_survives_a_save(p):
 
 def test_effective_falls_back_to_preset_and_species():
     cfg = load_scene_config()
-    assert effective(cfg, "wind.speed") == 4.5          # gentle breeze
+    assert effective(cfg, "wind.speed") == 7.0          # the moderate breeze of the default
     assert effective(cfg, "motion.wx") == 0.30          # Cornus walteri
     assert effective(cfg, "motion.y.period") == 8.0
     gale = with_value(with_value(cfg, "wind.speed", 3.0), "wind.preset", "gale")

@@ -161,7 +161,7 @@ def test_slider_and_key_by_synthetic_input_reach_the_saved_toml(display, tmp_pat
         _save_until(display, saved, proc,
                     lambda d: d["wind"]["gustiness"] == pytest.approx(0.75, abs=0.06))
         _xdo(display, "key", "Up", "Up")
-        data = _save_until(display, saved, proc, lambda d: d["wind"]["speed"] == 5.5)
+        data = _save_until(display, saved, proc, lambda d: d["wind"]["speed"] == 8.0)
         _xdo(display, "key", "Escape")
         out, err = proc.communicate(timeout=20)
     finally:
@@ -169,7 +169,7 @@ def test_slider_and_key_by_synthetic_input_reach_the_saved_toml(display, tmp_pat
             proc.kill()
     assert proc.returncode == 0, err
     assert data["wind"]["gustiness"] == pytest.approx(0.75, abs=0.06)   # the slider
-    assert data["wind"]["speed"] == pytest.approx(5.5)                 # Up, Up: 4.5 + 2 x 0.5
+    assert data["wind"]["speed"] == pytest.approx(8.0)                 # Up, Up: 7.0 + 2 x 0.5
     assert f"saved {saved}" in out
 
 

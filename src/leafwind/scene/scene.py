@@ -63,7 +63,9 @@ class Scene:
 
     @classmethod
     def default(cls) -> Scene:
-        """The embedded default scene (one *Cornus walteri* leaf on a short twig)."""
+        """The embedded default scene: a cut *Cornus walteri* branch (48 leaves) in a moderate
+        breeze, flutter on. ``Scene(SceneConfig())`` is one leaf on a short twig (every key
+        at its default, the paper's setting)."""
         return cls(load_scene_config())
 
     def with_(self, **changes: Any) -> Scene:
