@@ -18,7 +18,6 @@ from leafwind.scene import (
     load_scene_config,
 )
 
-
 #: What the embedded default scene sets beyond the model's defaults (marked "this scene").
 DEFAULT_SCENE = {"layout": {"kind": "tree", "preset": "branch"},
                  "wind": {"preset": "moderate-breeze"}}
