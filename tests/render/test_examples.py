@@ -15,7 +15,9 @@ EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.tom
 
 def test_the_examples_are_there():
     names = {p.stem for p in EXAMPLES}
-    assert {"single-leaf", "twig"} <= names, names
+    # The issue's list: a single leaf, a twig, the branch, the tree, a grove in a moderate
+    # breeze and in a gale.
+    assert {"single-leaf", "twig", "branch", "tree", "grove-breeze", "grove-gale"} <= names, names
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
