@@ -15,7 +15,7 @@ def _scene(name):
     return {"default": sc, "twig": sc.with_(layout={"kind": "twig", "pairs": 3}),
             "canopy": sc.with_(layout={"kind": "canopy", "count": 200}, wind={"sync": 0.3}),
             "anchored": sc.with_(layout={"kind": "canopy", "count": 200},
-                                 motion={"x": {"anchored": True, "period": 12.0}})}[name]
+                                 motion={"x": {"anchored": True, "period": 16.0}})}[name]
 
 
 @needs_jit
