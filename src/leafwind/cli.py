@@ -355,9 +355,12 @@ def scene_check_cmd(
     c = scene.config
     from leafwind._text import plural
 
+    ell = scene.wind.correlation_length
+    gusts = "one gust across the wind" if ell == float("inf") else f"gusts {ell:.3g} m across"
     typer.echo(f"{file}: ok: {plural(scene.n_leaves, 'leaf', 'leaves')} on "
                f"{plural(len(rig.branches), 'branch', 'branches')}, "
-               f"{c.layout.kind} layout, wind {c.wind.preset} {scene.wind.speed:g} m/s, "
+               f"{c.layout.kind} layout, wind {c.wind.preset} {scene.wind.speed:g} m/s "
+               f"({gusts}), "
                f"{c.duration:g} s at {c.fps:g} fps")
     typer.echo(estimate)
     for line in notes:

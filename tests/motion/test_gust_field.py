@@ -164,3 +164,15 @@ def test_scene_key_sets_the_length():
     for bad in (-1.0, 0.0, math.nan, 2e6):
         with pytest.raises(ConfigError, match=r"wind\.gust_length"):
             sc.with_(wind={"gust_length": bad}).wind  # noqa: B018
+
+
+def test_scene_check_names_the_gust_length(tmp_path, capsys):
+    from leafwind.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text("[wind]\ngust_length = 3.5\n")
+    assert main(["scene", "check", str(f)]) == 0
+    assert "(gusts 3.5 m across)" in capsys.readouterr().out
+    f.write_text("[wind]\ngust_length = inf\n")
+    assert main(["scene", "check", str(f)]) == 0
+    assert "(one gust across the wind)" in capsys.readouterr().out
