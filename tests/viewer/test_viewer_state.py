@@ -39,6 +39,9 @@ def test_effective_falls_back_to_preset_and_species():
     assert effective(cfg, "wind.speed") == 7.0          # the moderate breeze of the default
     assert effective(cfg, "motion.wx") == 0.30          # Cornus walteri
     assert effective(cfg, "motion.y.period") == 8.0
+    # The gust field's length follows the speed until set (7.6 m in the moderate breeze).
+    assert effective(cfg, "wind.gust_length") == pytest.approx(0.3 * 7.0 * 3.6, rel=0.02)
+    assert effective(with_value(cfg, "wind.gust_length", 2.5), "wind.gust_length") == 2.5
     gale = with_value(with_value(cfg, "wind.speed", 3.0), "wind.preset", "gale")
     assert effective(gale, "wind.speed") == 19.0        # a preset clears the override
 

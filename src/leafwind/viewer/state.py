@@ -40,6 +40,7 @@ PARAMS: tuple[Param, ...] = (
     Param("wind.speed", "speed (m/s)", 0.0, 25.0, "%.1f"),
     Param("wind.gustiness", "gustiness", 0.0, 1.0, "%.2f"),
     Param("wind.sync", "sync", 0.0, 1.0, "%.2f"),
+    Param("wind.gust_length", "gust length (m)", 0.5, 60.0, "%.1f"),
     *(p for ax in "xyr" for p in (
         Param(f"motion.{ax}.beta", f"beta {AXIS_NAMES[ax]}", 1.05, 2.95, "%.2f"),
         Param(f"motion.{ax}.period", f"period {AXIS_NAMES[ax]} (s)", 0.5, 30.0, "%.1f"),
@@ -148,6 +149,10 @@ def effective(cfg: SceneConfig, path: str) -> float:
         node = getattr(node, k)
     if node is not None:
         return node
+    if path == "wind.gust_length":  # unset: what the preset's (or the set) speed gives
+        from leafwind.motion import Wind
+
+        return min(Wind(speed=effective(cfg, "wind.speed")).correlation_length, 1e6)
     if keys[0] == "wind":
         from leafwind.motion.wind import ALIASES
 
