@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench reproduce clean check-threejs check-blender xvfb
+.PHONY: demo test test-slow lint bench reproduce clean check-threejs check-blender xvfb glslang
 
 # The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
 NODE_STAMP := tools/node_modules/.installed
@@ -36,7 +36,16 @@ xvfb:
 		echo "note: could not install xvfb/xdotool; the viewer tests will be skipped"; \
 	fi
 
-test: lint $(NODE_STAMP) xvfb
+# glslangValidator (Debian's glslang-tools): the GLSL 3.30 / ES 3.00 checks of the shader
+# files (tests/render/test_glsl.py); never fatal (without it those checks skip and say why).
+glslang:
+	@if ! command -v glslangValidator >/dev/null 2>&1; then \
+		apt-get install -y -q glslang-tools >/dev/null 2>&1 || \
+		{ apt-get update -q >/dev/null 2>&1 && apt-get install -y -q glslang-tools >/dev/null 2>&1; } || \
+		echo "note: could not install glslang-tools; the GLSL validator checks will be skipped"; \
+	fi
+
+test: lint $(NODE_STAMP) xvfb glslang
 	$(BIN)/python -m pytest
 
 # three.js's GLTFLoader in headless Chromium (apt-get install chromium-headless-shell):

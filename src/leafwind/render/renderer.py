@@ -166,26 +166,17 @@ _NOISE_TEXELS = 16384
 
 def _noise_channels(rig: Any) -> list[Any]:
     """Every distinct noise channel that drives ``rig``, in the noise texture's row order."""
-    seen: set[int] = set()
-    chans: list[Any] = []
-    flutter = rig.flutter.drives if getattr(rig, "flutter", None) is not None else ()
-    for d in list(rig.leaves.drives) + list(rig.branches.drives or ()) + list(flutter):
-        for ch in (*d.bank, d.common, *d.gust_lattice):
-            if ch is not None and id(ch) not in seen:
-                seen.add(id(ch))
-                chans.append(ch)
-    return chans
+    from leafwind.motion.packed import noise_channels
+
+    return noise_channels(rig)
 
 
 def _lattice_rows(drive: Any, chans: list[Any]) -> int | None:
     """The first noise-texture row of ``drive``'s gust lattice when its channels are
     consecutive rows (the pose pass reads node k at that row + k), else None."""
-    rows = {id(ch): i for i, ch in enumerate(chans)}
-    lat = drive.gust_lattice
-    first = rows.get(id(lat[0])) if lat else None
-    if first is None or any(rows.get(id(ch)) != first + k for k, ch in enumerate(lat)):
-        return None
-    return first
+    from leafwind.motion.packed import lattice_first_row
+
+    return lattice_first_row(drive, {id(ch): i for i, ch in enumerate(chans)})
 
 
 class Renderer:
@@ -310,8 +301,8 @@ class Renderer:
         self._progs: dict[tuple[str, bool], Any] = {
             ("static", shadow): self._program(shadow) for shadow in (False, True)}
         self._pose_progs: dict[str, Any] = {}
-        self._sky = ctx.program(vertex_shader=self._defines() + S.SKY_VERTEX,
-                                fragment_shader=self._defines() + S.SKY_FRAGMENT)
+        self._sky = ctx.program(vertex_shader=self._source("sky.vert"),
+                                fragment_shader=self._source("sky.frag"))
         self._sky_vao = ctx.vertex_array(self._sky, [])
         #: Weight of the previous noise tables (the viewer's cross-fade, see update_scene).
         self.prev_weight = 0.0
@@ -405,9 +396,11 @@ class Renderer:
         tex.repeat_x = tex.repeat_y = repeat
         return tex
 
-    def _defines(self, *names: str) -> str:
-        """``S.defines`` with the look's style (``CLASSIC`` for the classic look)."""
-        return S.defines(*names, *(["CLASSIC"] if self.look.style == "classic" else []))
+    def _source(self, program: str, *names: str) -> str:
+        """``S.source`` (GLSL 3.30) with the look's style (``CLASSIC`` for the classic
+        look)."""
+        return S.source(program, "glsl330", *names,
+                        *(["CLASSIC"] if self.look.style == "classic" else []))
 
     @staticmethod
     def _mgl() -> Any:
@@ -451,8 +444,8 @@ class Renderer:
         return self._leaf_pixels.copy()
 
     def _program(self, shadow: bool) -> Any:
-        vs = self._defines(*(["SHADOW"] if shadow else [])) + S.VERTEX
-        fs = self._defines() + (S.SHADOW_FRAGMENT if shadow else S.FRAGMENT)
+        vs = self._source("draw.vert", *(["SHADOW"] if shadow else []))
+        fs = self._source("shadow.frag" if shadow else "lit.frag")
         try:
             return self.ctx.program(vertex_shader=vs, fragment_shader=fs)
         except Exception as exc:  # the driver's compile log
@@ -470,7 +463,7 @@ class Renderer:
             if flutter:
                 out.append("tf_bend")
             names = ["PART_LEAF" if part == "leaf" else "PART_TWIG"] + (["FLUTTER"] * flutter)
-            vs = S.defines(*names) + S.MOTION_GLSL + S.POSE_VERTEX
+            vs = S.source("pose.vert", "glsl330", *names)
             try:
                 self._pose_progs[key] = self.ctx.program(vertex_shader=vs, varyings=out)
             except Exception as exc:  # the driver's compile log
@@ -554,59 +547,35 @@ class Renderer:
                 vao = self._vao(prog, mesh, inst)
                 self._vaos.append((part, vao, prog, n, "shadow" if shadow else "main"))
 
-    def _channel_rows(self) -> dict[int, int]:
-        chans = _noise_channels(self.rig)
-        rows = {id(ch): i for i, ch in enumerate(chans)}
-        from leafwind.noise import loop_slopes
-
-        width = max(c.table.size for c in chans)
-        if width > _NOISE_TEXELS or len(chans) > _NOISE_TEXELS:  # _gpu_unsupported fell back
-            raise RenderError(f"noise tables too large for a texture: {len(chans)} x {width}")
-        tab = np.zeros((len(chans), width, 2), dtype=np.float32)
-        info = np.zeros((1, len(chans), 4), dtype=np.float32)
-        for i, c in enumerate(chans):
-            s = c.table.size
-            tab[i, :s, 0] = c.table
-            tab[i, :s, 1] = loop_slopes(c.table)
-            info[0, i] = (s, c.cycle, c.phase, 0.0)
-        self._noise_tex = self.ctx.texture((width, len(chans)), 2, tab.tobytes(), dtype="f4")
-        self._chan_tex = self.ctx.texture((len(chans), 1), 4, info.tobytes(), dtype="f4")
+    def _noise_textures(self, pk: Any) -> None:
+        """The packed noise tables and channel info as the pose pass's textures."""
+        nc, width = pk.noise.shape[:2]
+        if width > _NOISE_TEXELS or nc > _NOISE_TEXELS:  # _gpu_unsupported fell back
+            raise RenderError(f"noise tables too large for a texture: {nc} x {width}")
+        self._noise_tex = self.ctx.texture((width, nc), 2, pk.noise.tobytes(), dtype="f4")
+        self._chan_tex = self.ctx.texture((nc, 1), 4, pk.chan_info.tobytes(), dtype="f4")
         for t in (self._noise_tex, self._chan_tex):
             t.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
-        return rows
 
     def _setup_gpu(self, size: NDArray) -> None:
         from leafwind.motion import BranchPoser, BranchSet
+        from leafwind.motion.packed import pack_rig
 
         ctx = self.ctx
         rig = self.rig
         br = rig.branches
         nb = len(br)
-        rows = self._channel_rows()
-        lv = rig.leaves
-        # Drives' shared channels as uniforms.
-        chans = _noise_channels(rig)
-
-        def mix_uniforms(drives: tuple) -> tuple[list, ...]:
-            com, cw, gust, gw, gk = [], [], [], [], []
-            for d in drives:
-                com.append(float(rows.get(id(d.common), -1)))
-                cw.append(float(d.common_weight))
-                first = _lattice_rows(d, chans) if d.gust_weight > 0 else None
-                gust.append(-1.0 if first is None else float(first))
-                gw.append(float(d.gust_weight))
-                gk.append(float(max(1, len(d.gust_lattice))))
-            return com, cw, gust, gw, gk
-        self._leaf_mix = mix_uniforms(lv.drives)
+        # Everything the pose pass reads, GL-free (leafwind.motion.packed).
+        pk = self._packed = pack_rig(self.rig, leaf_scale=self.leaf_scale,
+                                     petiole_length=self.spec.petiole_length,
+                                     top_ratio=self.scene.layout.top_ratio)
+        self._noise_textures(pk)
+        # Drives' shared channels as uniforms: per name, one value per axis.
+        self._leaf_mix = tuple([float(v) for v in r] for r in pk.leaf_mix)
+        self._twig_mix = tuple([float(v) for v in r] for r in pk.twig_mix)
         bdr = br.drives
-        self._twig_mix = mix_uniforms(bdr) if bdr else ([-1.0] * 2, [0.0] * 2, [-1.0] * 2,
-                                                         [0.0] * 2, [1.0] * 2)
         # Structural branches (not leaf-bearing): posed on the CPU, a bounded set.
-        bearing = np.zeros(nb, dtype=bool)
-        bearing[np.unique(rig.branch_index)] = True
-        struct = np.flatnonzero(~bearing)
-        self._struct_pos = -np.ones(nb, dtype=np.float32)
-        self._struct_pos[struct] = np.arange(struct.size)
+        struct = pk.struct_index
         self._struct_set = None
         self._struct_poses: BranchPoser | None = None
         if struct.size:
@@ -623,70 +592,26 @@ class Renderer:
         self._struct_tex = ctx.texture((4, ns), 4, _mat_cols(np.tile(np.eye(4), (ns, 1, 1)))
                                        .tobytes(), dtype="f4")
         self._struct_tex.filter = (self._mgl().NEAREST, self._mgl().NEAREST)
-        # Per-branch sway parameters (twig level).
-        tw = np.zeros((nb, 4), np.float32)
-        toff = np.zeros((nb, 4), np.float32)
-        tgust = np.zeros((nb, 2), np.float32)
-        tw[:, 0:2] = br.amplitude
-        if bdr is not None:
-            tgust[:] = np.stack([bdr[0].gust_node, bdr[0].gust_frac], -1)
-            for k in range(2):
-                bank_rows = np.array([rows[id(c)] for c in bdr[k].bank], dtype=np.float32)
-                tw[:, 2 + k] = bank_rows[bdr[k].index]
-                toff[:, k] = bdr[k].offset
-                toff[:, 2 + k] = bdr[k].delay
-        trest = np.asarray(br.rest[:, :3, :], dtype=np.float32)            # (B, 3, 4)
-        bparent = np.where(br.parent >= 0, self._struct_pos[np.maximum(br.parent, 0)], -1.0)
-        # Per-leaf parameters.
-        n = self.n_leaves
-        att = np.asarray(rig.attachment[:, :3, :], dtype=np.float32)        # (L, 3, 4)
-        amp = np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1)
-        twig = rig.branch_index
-        tw_idx = np.flatnonzero(bearing)
-        twig_row = -np.ones(nb)
-        twig_row[tw_idx] = np.arange(tw_idx.size)
+        tw_idx = pk.twig_index
         # The twig texture holds ``per_row`` twigs (4 texels each) per row, so that it
         # stays within the 16384-texel limit of a side for any number of twigs.
         limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
         self._twigs_per_row = max(1, -(-tw_idx.size // limit))
         if 4 * self._twigs_per_row > limit:
             raise RenderError(f"too many twigs for the GPU's textures: {tw_idx.size}")
-        disp = np.stack([lv.dx, lv.dy, self.leaf_scale, twig_row[twig]], -1)
-        chan = np.empty((n, 4))
-        off = np.empty((n, 4))
-        for k, d in enumerate(lv.drives):
-            bank_rows = np.array([rows[id(c)] for c in d.bank], dtype=np.float64)
-            chan[:, k] = bank_rows[d.index]
-            off[:, k] = d.offset
-        chan[:, 3] = self.spec.petiole_length
-        off[:, 3] = lv.drives[0].delay
-        gpos = np.stack([lv.drives[0].gust_node, lv.drives[0].gust_frac], -1)
-        cols = [att.reshape(n, 12), amp, disp, chan, off, gpos]
+        leaf = pk.leaf_records()
         leaf_attrs = ["i_att0", "i_att1", "i_att2", "i_amp", "i_disp", "i_chan", "i_off",
                       "i_gust"]
         fmts = ["4f"] * 7 + ["2f"]
         fs = rig.flutter
         if fs is not None:  # the FLUTTER pose pass: rows, offsets, pivot, amplitudes
-            fchan = np.empty((n, 4))
-            foff = np.zeros((n, 4))
-            for k, d in enumerate(fs.drives):
-                bank_rows = np.array([rows[id(c)] for c in d.bank], dtype=np.float64)
-                fchan[:, k] = bank_rows[d.index]
-                foff[:, k] = d.offset
-            fchan[:, 3] = fs.pivot
-            cols += [fchan, foff, np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1)]
             leaf_attrs += ["i_fchan", "i_foff", "i_famp"]
             fmts += ["4f"] * 3
-        leaf = np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.float32)
         fmt = " ".join(fmts)
         bufs = {key: ctx.buffer(leaf[self._kind_idx(key)].tobytes())
                 for key, *_ in self._KINDS if self._kind_idx(key).size}
         # Twig tubes (leaf-bearing) on the GPU; structural branches as CPU matrices.
-        tsize = size[tw_idx].copy()
-        tsize[:, 3] = bparent[tw_idx]
-        twig_data = np.concatenate([trest[tw_idx].reshape(-1, 12), tw[tw_idx], toff[tw_idx],
-                                    tsize, tgust[tw_idx]], axis=1).astype(np.float32)
-        twig_buf = ctx.buffer(np.ascontiguousarray(twig_data).tobytes())
+        twig_buf = ctx.buffer(pk.twig_records().tobytes())
         ssize = ctx.buffer(np.ascontiguousarray(size[struct] if struct.size else size[:1])
                            .tobytes())
         self._dyn["struct"] = ctx.buffer(reserve=ns * 64)
@@ -1128,7 +1053,7 @@ class Renderer:
         if mesh not in keys:
             raise RenderError(param="mesh", value=mesh, allowed="'lamina', 'mid' or 'lod'")
         key = keys[mesh]
-        prog = self.ctx.program(vertex_shader=S.defines("CAPTURE") + S.VERTEX,
+        prog = self.ctx.program(vertex_shader=S.source("draw.vert", "glsl330", "CAPTURE"),
                                 varyings=["tf_model"])
         self._update(float(t))
         self._bind()

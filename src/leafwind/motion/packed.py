@@ -1,0 +1,347 @@
+"""A rig's motion as flat arrays: what a GPU (or any engine) needs to evaluate it.
+
+:func:`pack_rig` turns a :class:`leafwind.motion.Rig` (or a scene) into a
+:class:`PackedRig` of named numpy arrays, with no OpenGL: the native renderer's pose pass
+uploads them as they are, and the web export embeds them. The channel rows index one
+table of every distinct noise channel the rig reads (leaf, branch and flutter drives,
+their common channels and gust lattices), in a fixed order: same rig, same arrays.
+
+:func:`packed_drive` evaluates a drive from the arrays alone, the way the GLSL ``drive()``
+does (``glsl/drive.glsl``), in float64: the reference a port of the shaders is checked
+against, and itself checked against :meth:`leafwind.motion.ChannelDrive.__call__`.
+
+References
+----------
+Ota et al., "1/f^β noise-based real-time animation of trees swaying in wind fields",
+eqs. (9)-(13): the leaves' motion these arrays drive.
+Fritsch & Carlson (1980), "Monotone piecewise cubic interpolation": the slopes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["PackedRig", "noise_channels", "pack_rig", "packed_drive"]
+
+F32 = np.float32
+
+
+def noise_channels(rig: Any) -> list[Any]:
+    """Every distinct noise channel that drives ``rig``, in :class:`PackedRig` row order:
+    leaf drives, then branch drives, then flutter drives; per drive its bank, its common
+    channel, its gust lattice."""
+    seen: set[int] = set()
+    chans: list[Any] = []
+    flutter = rig.flutter.drives if getattr(rig, "flutter", None) is not None else ()
+    for d in list(rig.leaves.drives) + list(rig.branches.drives or ()) + list(flutter):
+        for ch in (*d.bank, d.common, *d.gust_lattice):
+            if ch is not None and id(ch) not in seen:
+                seen.add(id(ch))
+                chans.append(ch)
+    return chans
+
+
+def lattice_first_row(drive: Any, rows: dict[int, int]) -> int | None:
+    """The first row of ``drive``'s gust lattice when its channels are consecutive rows
+    (node k at that row + k, as the shader reads them), else None."""
+    lat = drive.gust_lattice
+    first = rows.get(id(lat[0])) if lat else None
+    if first is None or any(rows.get(id(ch)) != first + k for k, ch in enumerate(lat)):
+        return None
+    return first
+
+
+@dataclass(frozen=True, eq=False)
+class PackedRig:
+    """A rig's motion parameters as arrays (L leaves, B branches, C noise channels of at
+    most W samples). Rows of channels are float32 (exact up to 2^24 channels).
+
+    Attributes
+    ----------
+    noise : ndarray (C, W, 2) float32
+        Per channel row, its table (``[..., 0]``) and Fritsch-Carlson slopes
+        (``[..., 1]``, :func:`leafwind.noise.loop_slopes`), zero past its size.
+    chan_info : ndarray (C, 4) float32
+        Per channel: (size S, cycle in s, phase in s, 0). Sample position of time t:
+        ``((t + phase) * S / cycle) mod S``.
+    leaf_mix, twig_mix : ndarray (5, 3) and (5, 2) float32
+        The leaves' drives (x, y, r) and the branches' (x, y), one column per axis, rows:
+        common channel row (-1: none), common weight, first gust-lattice row (-1: none),
+        gust weight, lattice nodes (≥ 1). A branch-less-drive rig has no mix (-1, 0, -1,
+        0, 1).
+    leaf_attachment : ndarray (L, 3, 4) float32
+        Top three rows of each leaf's attachment matrix in its twig's frame.
+    leaf_amp : ndarray (L, 4) float32
+        (wx, wy, wr, a): eqs. (9), (10), (13).
+    leaf_disp : ndarray (L, 4) float32
+        (dx, dy, scale, twig): eqs. (11), (12), the leaf's scale, and its twig's place in
+        :attr:`twig_index` (its row in the twig pass).
+    leaf_chan : ndarray (L, 4) float32
+        Channel rows of the x, y, r drives; the petiole length (mesh units).
+    leaf_offset : ndarray (L, 4) float32
+        Time offsets of the x, y, r drives (s); the gust delay (s).
+    leaf_gust : ndarray (L, 2) float32
+        Place in the gust field: lattice node, fraction to the next.
+    flutter_chan, flutter_offset, flutter_amp : ndarray (L, 4) float32 or None
+        With flutter (:mod:`leafwind.motion.flutter`): rows of the pitch, twist and curl
+        channels and the pivot (lamina base, m); their offsets (and 0); amplitudes
+        (pitch P, twist Q, bend B, curl C). None without.
+    flutter_lag, flutter_step : float
+        The blade's bend lag and the flutter band's step (s); 0 without flutter.
+    branch_rest : ndarray (B, 3, 4) float32
+        Top three rows of each branch's rest matrix in its parent's frame.
+    branch_sway : ndarray (B, 4) float32
+        (amplitude x, amplitude y, channel row x, channel row y).
+    branch_offset : ndarray (B, 4) float32
+        Time offsets x, y; gust delays x, y.
+    branch_gust : ndarray (B, 2) float32
+        Place in the gust field: lattice node, fraction.
+    branch_size : ndarray (B, 4) float32
+        Base radius, length, top/base radius ratio; the parent's row in the structural
+        set (-1: the root, or none).
+    branch_parent : ndarray (B,) int32
+        Parent branch (-1 for a root).
+    structural : ndarray (B,) bool
+        True for a branch no leaf hangs on (posed apart, on the CPU, in the renderer).
+    twig_index : ndarray (T,) int64
+        The leaf-bearing branches, in the twig pass's order.
+    struct_index : ndarray (S,) int64
+        The structural branches, in their set's order.
+    """
+
+    noise: NDArray[np.float32]
+    chan_info: NDArray[np.float32]
+    leaf_mix: NDArray[np.float32]
+    twig_mix: NDArray[np.float32]
+    leaf_attachment: NDArray[np.float32]
+    leaf_amp: NDArray[np.float32]
+    leaf_disp: NDArray[np.float32]
+    leaf_chan: NDArray[np.float32]
+    leaf_offset: NDArray[np.float32]
+    leaf_gust: NDArray[np.float32]
+    flutter_chan: NDArray[np.float32] | None
+    flutter_offset: NDArray[np.float32] | None
+    flutter_amp: NDArray[np.float32] | None
+    flutter_lag: float
+    flutter_step: float
+    branch_rest: NDArray[np.float32]
+    branch_sway: NDArray[np.float32]
+    branch_offset: NDArray[np.float32]
+    branch_gust: NDArray[np.float32]
+    branch_size: NDArray[np.float32]
+    branch_parent: NDArray[np.int32]
+    structural: NDArray[np.bool_]
+    twig_index: NDArray[np.int64]
+    struct_index: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    @property
+    def n_leaves(self) -> int:
+        return int(self.leaf_amp.shape[0])
+
+    @property
+    def n_branches(self) -> int:
+        return int(self.branch_sway.shape[0])
+
+    def leaf_records(self) -> NDArray[np.float32]:
+        """Per leaf, the pose pass's vertex record ``(L, 30)`` or with flutter ``(L, 42)``:
+        attachment rows, amp, disp, chan, offset, gust (then flutter chan, offset, amp)."""
+        cols = [self.leaf_attachment.reshape(-1, 12), self.leaf_amp, self.leaf_disp,
+                self.leaf_chan, self.leaf_offset, self.leaf_gust]
+        if self.flutter_chan is not None:
+            cols += [self.flutter_chan, self.flutter_offset, self.flutter_amp]
+        return np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=F32)
+
+    def twig_records(self) -> NDArray[np.float32]:
+        """Per leaf-bearing branch (:attr:`twig_index`), the twig pass's record ``(T, 26)``:
+        rest rows, sway, offsets, size (parent in the structural set), gust."""
+        i = self.twig_index
+        return np.ascontiguousarray(np.concatenate(
+            [self.branch_rest[i].reshape(-1, 12), self.branch_sway[i], self.branch_offset[i],
+             self.branch_size[i], self.branch_gust[i]], axis=1), dtype=F32)
+
+
+def _mix(drives: Any, rows: dict[int, int], naxes: int) -> NDArray[np.float32]:
+    out = np.array([[-1.0], [0.0], [-1.0], [0.0], [1.0]]).repeat(naxes, 1)
+    for k, d in enumerate(drives or ()):
+        first = lattice_first_row(d, rows) if d.gust_weight > 0 else None
+        out[:, k] = (float(rows.get(id(d.common), -1)), float(d.common_weight),
+                     -1.0 if first is None else float(first), float(d.gust_weight),
+                     float(max(1, len(d.gust_lattice))))
+    return out.astype(F32)
+
+
+def _rows_of(drive: Any, rows: dict[int, int]) -> NDArray[np.float64]:
+    bank = np.array([rows[id(c)] for c in drive.bank], dtype=np.float64)
+    return bank[drive.index]
+
+
+def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | None = None,
+             top_ratio: float | None = None) -> PackedRig:
+    """Pack a rig's motion into arrays.
+
+    Parameters
+    ----------
+    source : leafwind.scene.Scene or leafwind.motion.Rig
+        A scene gives its rig, its leaves' scale and its leaf's petiole length.
+    leaf_scale : float or array_like of shape (L,), optional
+        Overrides the scene's (a bare rig: 1).
+    petiole_length : float, optional
+        Overrides the scene's (a bare rig: 0).
+    top_ratio : float or array_like of shape (B,), optional
+        The branch tubes' top/base radius ratio; overrides the scene layout's (a bare
+        rig: 1).
+
+    Returns
+    -------
+    PackedRig
+    """
+    from leafwind.noise import loop_slopes
+
+    rig = getattr(source, "rig", source)
+    if leaf_scale is None:
+        leaf_scale = getattr(source, "leaf_scale", 1.0) if rig is not source else 1.0
+    if petiole_length is None:
+        spec = getattr(source, "leaf_spec", None) if rig is not source else None
+        petiole_length = float(spec.petiole_length) if spec is not None else 0.0
+    if top_ratio is None:
+        layout = getattr(source, "layout", None) if rig is not source else None
+        top_ratio = layout.top_ratio if layout is not None else 1.0
+    chans = noise_channels(rig)
+    rows = {id(ch): i for i, ch in enumerate(chans)}
+    width = max((c.table.size for c in chans), default=2)
+    noise = np.zeros((len(chans), width, 2), dtype=F32)
+    info = np.zeros((len(chans), 4), dtype=F32)
+    for i, c in enumerate(chans):
+        s = c.table.size
+        noise[i, :s, 0] = c.table
+        noise[i, :s, 1] = loop_slopes(c.table)
+        info[i] = (s, c.cycle, c.phase, 0.0)
+    lv, br = rig.leaves, rig.branches
+    n, nb = len(lv), len(br)
+    bdr = br.drives
+    # Branches: structural (no leaf on them) or leaf-bearing (the twig pass).
+    bearing = np.zeros(nb, dtype=bool)
+    bearing[np.unique(rig.branch_index)] = True
+    struct = np.flatnonzero(~bearing)
+    struct_pos = -np.ones(nb, dtype=np.float64)
+    struct_pos[struct] = np.arange(struct.size)
+    tw_idx = np.flatnonzero(bearing)
+    twig_row = -np.ones(nb)
+    twig_row[tw_idx] = np.arange(tw_idx.size)
+    sway = np.zeros((nb, 4))
+    boff = np.zeros((nb, 4))
+    bgust = np.zeros((nb, 2))
+    sway[:, 0:2] = br.amplitude
+    if bdr is not None:
+        bgust[:] = np.stack([bdr[0].gust_node, bdr[0].gust_frac], -1)
+        for k in range(2):
+            sway[:, 2 + k] = _rows_of(bdr[k], rows)
+            boff[:, k] = bdr[k].offset
+            boff[:, 2 + k] = bdr[k].delay
+    size = np.zeros((nb, 4))
+    size[:, 0] = br.thickness / 2
+    size[:, 1] = br.length
+    size[:, 2] = top_ratio
+    size[:, 3] = np.where(br.parent >= 0, struct_pos[np.maximum(br.parent, 0)], -1.0)
+    # Leaves.
+    chan = np.empty((n, 4))
+    off = np.empty((n, 4))
+    for k, d in enumerate(lv.drives):
+        chan[:, k] = _rows_of(d, rows)
+        off[:, k] = d.offset
+    chan[:, 3] = petiole_length
+    off[:, 3] = lv.drives[0].delay
+    scale = np.broadcast_to(np.asarray(leaf_scale, dtype=np.float64), (n,))
+    fs = getattr(rig, "flutter", None)
+    fchan = foff = famp = None
+    lag = step = 0.0
+    if fs is not None:
+        fchan = np.empty((n, 4))
+        foff = np.zeros((n, 4))
+        for k, d in enumerate(fs.drives):
+            fchan[:, k] = _rows_of(d, rows)
+            foff[:, k] = d.offset
+        fchan[:, 3] = fs.pivot
+        famp = np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1).astype(F32)
+        fchan, foff = fchan.astype(F32), foff.astype(F32)
+        lag, step = float(fs.lag), float(fs.step)
+    return PackedRig(
+        noise=noise, chan_info=info,
+        leaf_mix=_mix(lv.drives, rows, 3),
+        twig_mix=_mix(bdr, rows, 2),
+        leaf_attachment=np.asarray(rig.attachment[:, :3, :], dtype=F32),
+        leaf_amp=np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1).astype(F32),
+        leaf_disp=np.stack([lv.dx, lv.dy, scale, twig_row[rig.branch_index]], -1).astype(F32),
+        leaf_chan=chan.astype(F32), leaf_offset=off.astype(F32),
+        leaf_gust=np.stack([lv.drives[0].gust_node, lv.drives[0].gust_frac], -1).astype(F32),
+        flutter_chan=fchan, flutter_offset=foff, flutter_amp=famp,
+        flutter_lag=lag, flutter_step=step,
+        branch_rest=np.asarray(br.rest[:, :3, :], dtype=F32),
+        branch_sway=sway.astype(F32), branch_offset=boff.astype(F32),
+        branch_gust=bgust.astype(F32), branch_size=size.astype(F32),
+        branch_parent=np.asarray(br.parent, dtype=np.int32), structural=~bearing,
+        twig_index=tw_idx.astype(np.int64), struct_index=struct.astype(np.int64))
+
+
+def _chan_eval(p: PackedRig, row: NDArray, t: NDArray) -> NDArray[np.float64]:
+    """Channel ``row`` at times ``t`` (broadcast), as ``chan_eval`` in noise.glsl."""
+    from leafwind.noise import loop_interp
+
+    r = np.asarray(row, dtype=np.intp)
+    out = np.empty(np.broadcast_shapes(r.shape, np.shape(t)))
+    rb, tb = np.broadcast_arrays(r, t)
+    for c in np.unique(rb):
+        m = rb == c
+        s, cycle, phase = (float(v) for v in p.chan_info[c, :3].astype(np.float64))
+        s_int = round(s)
+        u = (tb[m] + phase) * (s / cycle)
+        out[m] = loop_interp(p.noise[c, :s_int, 0].astype(np.float64), u,
+                             slopes=p.noise[c, :s_int, 1].astype(np.float64))
+    return out
+
+
+def packed_drive(p: PackedRig, part: str, axis: int, times: Any) -> NDArray[np.float64]:
+    """A drive's noise from the packed arrays alone, as ``drive()`` in drive.glsl.
+
+    Parameters
+    ----------
+    p : PackedRig
+    part : {"leaf", "twig"}
+        The leaves' drives (axis 0, 1, 2: x, y, r) or the branches' (axis 0, 1: x, y), of
+        every leaf or branch.
+    axis : int
+    times : array_like of shape (T,)
+
+    Returns
+    -------
+    ndarray of shape (L, T) or (B, T), |values| ≤ 1
+    """
+    t = np.asarray(times, dtype=np.float64)[None, :]
+    if part == "leaf":
+        row, off, delay = p.leaf_chan[:, axis], p.leaf_offset[:, axis], p.leaf_offset[:, 3]
+        gust, mix = p.leaf_gust, p.leaf_mix[:, axis]
+    else:
+        row, off = p.branch_sway[:, 2 + axis], p.branch_offset[:, axis]
+        delay, gust, mix = p.branch_offset[:, 2 + axis], p.branch_gust, p.twig_mix[:, axis]
+    off, delay = off.astype(np.float64)[:, None], delay.astype(np.float64)[:, None]
+    nval = _chan_eval(p, row[:, None], t + off)
+    com, cw, first, gw, k = (float(v) for v in mix)
+    if cw > 0:
+        nval = nval * (1.0 - cw) + cw * _chan_eval(p, np.array([[int(com)]]), t)
+    if gw > 0:
+        node = gust[:, 0].astype(np.intp)[:, None]
+        frac = gust[:, 1].astype(np.float64)[:, None]
+        lo = _chan_eval(p, int(first) + node, t - delay)
+        hi = _chan_eval(p, int(first) + (node + 1) % int(k), t - delay)
+        field = np.where(frac > 0, (1.0 - frac) * lo + frac * hi, lo)
+        nval = nval * (1.0 - gw) + gw * field
+    return nval
