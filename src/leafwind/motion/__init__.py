@@ -29,6 +29,7 @@ from leafwind.motion.leaf import (
     leaf_local_transforms,
     mat_leaf_local,
 )
+from leafwind.motion.packed import PackedRig, pack_rig
 from leafwind.motion.petiole import PETIOLE_MODES, mat_petiole_straight, petiole_end
 from leafwind.motion.poser import BranchPoser
 from leafwind.motion.transforms import (
@@ -62,6 +63,7 @@ __all__ = [
     "LeafMotion",
     "LeafMotionParams",
     "LeafSet",
+    "PackedRig",
     "Poses",
     "Rig",
     "Wind",
@@ -84,6 +86,7 @@ __all__ = [
     "mat_rotation_y",
     "mat_rotation_z",
     "mat_translation",
+    "pack_rig",
     "petiole_end",
     "quat_from_mat",
     "single_leaf",
