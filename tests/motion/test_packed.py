@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from leafwind.motion import mat_leaf_local
-from leafwind.motion.packed import PackedRig, noise_channels, pack_rig, packed_drive
+from leafwind.motion.packed import (
+    PackedRig,
+    noise_channels,
+    pack_rig,
+    packed_channel,
+    packed_drive,
+)
 from leafwind.noise import loop_slopes
 from leafwind.scene import Scene, SceneConfig
 
@@ -94,6 +100,29 @@ def test_poses_from_packed_arrays(canopy, packed):
     par = packed.branch_parent
     want = np.where((par >= 0)[:, None, None, None], p.branch[np.maximum(par, 0)] @ own, own)
     np.testing.assert_allclose(want, p.branch, atol=5e-5)
+
+
+def test_flutter_from_packed_arrays(canopy, packed):
+    """The flutter records give FlutterSet's angles and (bend, curl) as the FLUTTER pose
+    pass computes them: bands of channel increments over ``flutter_step``."""
+    p = canopy.rig.poses(T, jit=False)
+    rows = packed.flutter_chan[:, :3].astype(int)
+    off = packed.flutter_offset.astype(float)
+    amp = packed.flutter_amp.astype(float)
+    step, lag = packed.flutter_step, packed.flutter_lag
+    assert step > 0 and lag >= 0
+
+    def band(k, t):
+        tt = t[None, :] + off[:, k, None]
+        return 0.5 * (packed_channel(packed, rows[:, k, None], tt)
+                      - packed_channel(packed, rows[:, k, None], tt - step))
+
+    fl = np.stack([amp[:, 0, None] * band(0, T), amp[:, 1, None] * band(1, T)], -1)
+    curl = packed_channel(packed, rows[:, 2, None], T[None, :] + off[:, 2, None])
+    bd = np.stack([-amp[:, 2, None] * band(0, T - lag), amp[:, 3, None] * (0.5 + 0.5 * curl)], -1)
+    np.testing.assert_allclose(fl, p.flutter, atol=2e-5)
+    np.testing.assert_allclose(bd, p.bend, atol=2e-5)
+    np.testing.assert_allclose(packed.flutter_chan[:, 3], canopy.rig.flutter.pivot, rtol=1e-6)
 
 
 def test_deterministic_and_bare_rig(canopy, packed):

@@ -95,15 +95,9 @@ def key_times(duration: float, fps: float) -> tuple[NDArray[np.float64], NDArray
 def loop_periods(rig: Any) -> list[float]:
     """The cycles (s) of every noise channel that drives ``rig`` (leaves and branches):
     when each repeats (:attr:`leafwind.noise.NoiseChannel.cycle`)."""
-    drives = list(rig.leaves.drives) + list(rig.branches.drives or ())
-    if rig.flutter is not None:
-        drives += list(rig.flutter.drives)
-    periods: set[float] = set()
-    for d in drives:
-        for ch in (*d.bank, *d.gust_lattice, d.common):
-            if ch is not None:
-                periods.add(float(ch.cycle))
-    return sorted(periods)
+    from leafwind.motion.packed import noise_channels
+
+    return sorted({float(ch.cycle) for ch in noise_channels(rig)})
 
 
 def _loops(duration: float, periods: list[float]) -> bool:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PackedRig", "noise_channels", "pack_rig", "packed_drive"]
+__all__ = ["PackedRig", "noise_channels", "pack_rig", "packed_channel", "packed_drive"]
 
 F32 = np.float32
 
@@ -292,10 +292,25 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
         twig_index=tw_idx.astype(np.int64), struct_index=struct.astype(np.int64))
 
 
-def _chan_eval(p: PackedRig, row: NDArray, t: NDArray) -> NDArray[np.float64]:
-    """Channel ``row`` at times ``t`` (broadcast), as ``chan_eval`` in noise.glsl."""
+def packed_channel(p: PackedRig, row: Any, times: Any) -> NDArray[np.float64]:
+    """Channel rows ``row`` at ``times`` (broadcast together), as ``chan_eval`` in
+    noise.glsl: float64 arithmetic on the packed (float32) tables and info.
+
+    Parameters
+    ----------
+    p : PackedRig
+    row : array_like of int
+        Rows of :attr:`PackedRig.noise`.
+    times : array_like
+        Seconds.
+
+    Returns
+    -------
+    ndarray of the broadcast shape
+    """
     from leafwind.noise import loop_interp
 
+    t = np.asarray(times, dtype=np.float64)
     r = np.asarray(row, dtype=np.intp)
     out = np.empty(np.broadcast_shapes(r.shape, np.shape(t)))
     rb, tb = np.broadcast_arrays(r, t)
@@ -333,15 +348,15 @@ def packed_drive(p: PackedRig, part: str, axis: int, times: Any) -> NDArray[np.f
         row, off = p.branch_sway[:, 2 + axis], p.branch_offset[:, axis]
         delay, gust, mix = p.branch_offset[:, 2 + axis], p.branch_gust, p.twig_mix[:, axis]
     off, delay = off.astype(np.float64)[:, None], delay.astype(np.float64)[:, None]
-    nval = _chan_eval(p, row[:, None], t + off)
+    nval = packed_channel(p, row[:, None], t + off)
     com, cw, first, gw, k = (float(v) for v in mix)
     if cw > 0:
-        nval = nval * (1.0 - cw) + cw * _chan_eval(p, np.array([[int(com)]]), t)
+        nval = nval * (1.0 - cw) + cw * packed_channel(p, np.array([[int(com)]]), t)
     if gw > 0:
         node = gust[:, 0].astype(np.intp)[:, None]
         frac = gust[:, 1].astype(np.float64)[:, None]
-        lo = _chan_eval(p, int(first) + node, t - delay)
-        hi = _chan_eval(p, int(first) + (node + 1) % int(k), t - delay)
+        lo = packed_channel(p, int(first) + node, t - delay)
+        hi = packed_channel(p, int(first) + (node + 1) % int(k), t - delay)
         field = np.where(frac > 0, (1.0 - frac) * lo + frac * hi, lo)
         nval = nval * (1.0 - gw) + gw * field
     return nval
