@@ -92,32 +92,27 @@ def test_a_budget_message_names_the_flags_the_command_takes(tmp_path, capsys, ne
     msg = _one_error(capsys)
     assert msg.startswith("poses would need about ")
     assert " GiB of memory (" in msg or " TiB of memory (" in msg   # 10^7 leaves: ~1 TiB
-    assert msg.endswith("lower layout.count, --duration or --fps, or raise --max-memory")
+    # poses streams: only the leaves set its memory, so only they are named (and the budget)
+    assert msg.endswith("lower layout.count, or raise --max-memory")
     assert "this process may use, by " in msg  # where the default budget came from
 
 
 # ------------------------------------------------- 500 leaves for an hour, or at 240 fps
 @pytest.mark.parametrize("flags", [["--duration", "3600"], ["--fps", "240"]])
-def test_long_poses_refused_with_the_figure(tmp_path, capsys, flags):
+def test_long_poses_is_in_the_memory_budget(tmp_path, capsys, flags):
     f = _scene(tmp_path, CANOPY_500)
     out = tmp_path / "p.npz"
     out.write_bytes(b"older output")
-    assert _run("poses", f, "-o", out, *flags, "--max-memory", "256M") == 1
-    msg = _one_error(capsys)
-    frames = "108,000" if flags[0] == "--duration" else "2,400"
-    assert f"arrays of 500 leaves × {frames} frames" in msg
-    assert "(--max-memory 256M)" in msg and flags[0] in msg
+    sc = load_scene(f)
+    # poses streams: an hour of 500 leaves needs the memory of ten seconds of them.
+    long = poses_estimate(sc, duration=3600.0) if flags[0] == "--duration" \
+        else poses_estimate(sc, fps=240.0)
+    assert long.memory == poses_estimate(sc).memory < 256 * 2**20
+    # A budget it is still refused on leaves nothing written (the memory one, made tiny).
+    assert _run("poses", f, "-o", out, *flags, "--max-memory", "16M") == 1
+    assert "(--max-memory 16M)" in _one_error(capsys)
     assert out.read_bytes() == b"older output"
-
-
-@pytest.mark.parametrize("flags", [["--duration", "3600"], ["--fps", "240"]])
-def test_long_export_refused_with_the_figure(tmp_path, capsys, flags):
-    f = _scene(tmp_path, CANOPY_500)
-    assert _run("export", f, "-o", tmp_path / "x.glb", *flags, "--max-memory", "64M") == 1
-    msg = _one_error(capsys)
-    assert msg.startswith("export would need about ") and "keys of 500 leaves × " in msg
-    assert _listing(tmp_path) == ["s.toml"]
-    # The work budget is a second limit, with its own flag.
+    # export holds its keys: the work budget refuses it, with its own flag.
     assert _run("export", f, "-o", tmp_path / "x.glb", *flags, "--max-leaf-frames", "1e6") == 1
     assert "over the work budget of 1,000,000" in _one_error(capsys)
 
@@ -128,12 +123,8 @@ def test_render_streams_so_its_memory_is_flat_in_the_duration(tmp_path, capsys):
     assert short.memory == long.memory and long.leaf_frames == 500 * 108_000
     fast = render_estimate(sc, fps=240.0)
     assert fast.memory == short.memory
-    # poses does not stream yet: its estimate grows with the frames.
-    grow = poses_estimate(sc, duration=3600.0).memory - poses_estimate(sc).memory
-    from leafwind.scene.budget import branch_count
-
-    assert grow == (108_000 - 300) * (500 * B.POSES_BYTES_PER_LEAF_FRAME
-                                      + branch_count(sc.config) * 128)  # + branch_world
+    # poses streams too: its estimate is flat in the frames.
+    assert poses_estimate(sc, duration=3600.0).memory == poses_estimate(sc).memory
     # An hour of 500 leaves is far inside the default work budget; a GIF is not flat.
     assert long.leaf_frames < B.MAX_LEAF_FRAMES
     gif = render_estimate(sc, duration=3600.0, fmt="gif")

@@ -62,12 +62,14 @@ GLB_MAX_BYTES = 2**32 - 1
 #: Building a scene (layout + rig: frames, motion parameters, noise drives), per leaf.
 RIG_BYTES_PER_LEAF = 1200
 #: ``poses``: the arrays of the file (world, local 4×4; noise, angles, displacement;
-#: flutter, bend).
+#: flutter, bend), per leaf-frame: the file's size uncompressed (streamed, not held:
+#: ``poses`` needs it on disk beside the output while it writes, not in memory).
 POSES_BYTES_PER_LEAF_FRAME = 352
-#: ``poses``: the leaf parameters and a block of frames being computed, per leaf.
-POSES_BYTES_PER_LEAF = 1600
-#: ``poses``: the block of frames being computed (65,536 leaf-frames) and its compression.
-POSES_BLOCK_BYTES = 48 * MiB
+#: ``poses``: the leaf parameters (and the compiled pass's packed copies), per leaf.
+POSES_BYTES_PER_LEAF = 3 * KiB
+#: ``poses``: the tile being computed (131,072 leaf-frames, its float64 copy for
+#: ``--dtype float32``, up to 131,072 branch-frames) and its compression.
+POSES_BLOCK_BYTES = 112 * MiB
 #: ``export``: glTF nodes, channels and accessors of one leaf (Python objects).
 EXPORT_BYTES_PER_LEAF = 12 * KiB
 #: ``export``: 56 bytes of keys per leaf and key, held about twice while joined.

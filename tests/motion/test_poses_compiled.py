@@ -171,12 +171,13 @@ def test_cli_poses_bad_dtype_one_line(tmp_path, capsys):
     assert "--dtype" in capsys.readouterr().err
 
 
-def test_poses_estimate_halves_the_arrays_in_float32():
-    from leafwind._budget import POSES_BYTES_PER_LEAF_FRAME
-    from leafwind.scene.budget import branch_count, poses_estimate
+def test_poses_estimate_is_flat_in_the_frames_and_the_dtype():
+    from leafwind._budget import POSES_BLOCK_BYTES, POSES_BYTES_PER_LEAF
+    from leafwind.scene.budget import poses_estimate, scene_estimate
 
-    sc = _scenes()["canopy"]
-    e64, e32 = (poses_estimate(sc, duration=100.0, dtype=d) for d in ("float64", "float32"))
-    n_t = 200 * 3000
-    b_t = branch_count(sc.config) * 3000  # branch_world: 128 bytes a branch-frame in float64
-    assert e64.memory - e32.memory == n_t * POSES_BYTES_PER_LEAF_FRAME // 2 + b_t * 64
+    sc = _scenes()["canopy"]  # streamed: a tile, not the file's arrays
+    e = {(d, dt): poses_estimate(sc, duration=d, dtype=dt).memory
+         for d in (10.0, 100.0) for dt in ("float64", "float32")}
+    assert len(set(e.values())) == 1
+    assert e[10.0, "float64"] == (scene_estimate(sc).memory + 200 * POSES_BYTES_PER_LEAF
+                                  + POSES_BLOCK_BYTES)

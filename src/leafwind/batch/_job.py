@@ -79,9 +79,9 @@ def _make_outputs(job: dict[str, Any], folder: Path) -> None:
     for o in j.outputs:
         kind = output_kind(o)
         if kind == "poses":
-            from leafwind.scene.poses_file import poses_arrays, write_poses
+            from leafwind.scene.poses_file import write_poses_streamed
 
-            write_poses(folder / o, poses_arrays(scene))
+            write_poses_streamed(folder / o, scene)
         elif kind == "export":
             from leafwind.export.cli_support import exporter
 

@@ -29,7 +29,6 @@ from leafwind._budget import (
     GIF_BYTES_PER_PIXEL,
     POSES_BLOCK_BYTES,
     POSES_BYTES_PER_LEAF,
-    POSES_BYTES_PER_LEAF_FRAME,
     RENDER_BYTES_FIXED,
     RENDER_BYTES_PER_LEAF,
     RIG_BYTES_PER_LEAF,
@@ -146,19 +145,15 @@ def scene_estimate(scene: Any) -> Estimate:
 
 def poses_estimate(scene: Any, *, duration: float | None = None,
                    fps: float | None = None, dtype: str = "float64") -> Estimate:
-    """``leafwind poses``: the scene, and the file's arrays for every leaf-frame
-    (``dtype="float32"``: the motion arrays at half the bytes)."""
+    """``leafwind poses``: the scene, the leaf parameters and one tile of leaves × frames
+    (the file's arrays are streamed into it a tile at a time, so the memory does not grow
+    with the frames; ``dtype`` does not change it)."""
     d, f = _times(scene, duration, fps)
     n, t = leaf_count(scene.config, scene), frame_count(d, f)
-    knobs = (*_leaf_knobs(scene.config), *TIME_KNOBS)
-    per_frame = POSES_BYTES_PER_LEAF_FRAME // (2 if dtype == "float32" else 1)
     parts = [*_scene_parts(scene),
-             Part(f"arrays of {n:,} leaves × {t:,} frames ({dtype})",
-                  n * t * per_frame + n * POSES_BYTES_PER_LEAF
-                  + POSES_BLOCK_BYTES, knobs),
-             Part(f"branch_world of up to {branch_count(scene.config, scene):,} branches "
-                  f"× {t:,} frames", branch_count(scene.config, scene) * t * 16
-                  * (4 if dtype == "float32" else 8), knobs)]
+             Part(f"leaf parameters of {n:,} leaves and a tile being computed",
+                  n * POSES_BYTES_PER_LEAF + POSES_BLOCK_BYTES,
+                  _leaf_knobs(scene.config))]
     return Estimate("poses", tuple(parts), leaves=n, frames=t, leaf_frames=n * t,
                     leaf_knobs=_leaf_knobs(scene.config))
 

@@ -4,6 +4,7 @@ parses arguments)."""
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ from leafwind._budget import (
     memory_budget,
 )
 from leafwind.scene.budget import poses_estimate
-from leafwind.scene.poses_file import POSES_ARRAYS, poses_arrays
+from leafwind.scene.poses_file import POSES_ARRAYS
 
 __all__ = ["COMMAND_CHECKS", "check_scene", "check_scene_budgets", "check_time_options",
            "parse_points", "poses_budget_estimate", "run_poses", "run_wind"]
@@ -123,17 +124,19 @@ def poses_budget_estimate(scene: Any, *, plot: bool = False,
 def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
               compare_helix: bool = False,
               max_memory: int | str | None = None,
-              dtype: str = "float64") -> dict[str, np.ndarray]:
-    """Compute the scene's poses, write ``output`` (and ``plot``), return the arrays.
+              dtype: str = "float64") -> Path:
+    """Compute the scene's poses, stream them into ``output`` (and ``plot``), return it.
 
     Every input and both output paths are checked before the work, the scene as
     ``render`` checks it (:meth:`Scene.check`: a broken outline fails here too); the two
     files are written as one set, both or neither. Before the scene is built, the memory
     the arrays will take is estimated from it (:func:`leafwind.scene.budget.poses_estimate`)
     and refused past the budget (``max_memory``, see
-    :func:`leafwind._budget.memory_budget`): the arrays grow with leaves × frames and are
-    held whole until the file is written. ``dtype="float32"`` stores the motion arrays
-    in float32 (half the file and memory; docs/poses.md gives the precision).
+    :func:`leafwind._budget.memory_budget`): the arrays are streamed into the file a tile
+    of leaves × frames at a time (:func:`~leafwind.scene.poses_file.stream_poses`), so
+    the memory is the scene's and a tile's, whatever the file's size.
+    ``dtype="float32"`` stores the motion arrays in float32 (half the file; docs/poses.md
+    gives the precision).
     """
     from rich.console import Console
 
@@ -155,40 +158,49 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
     check_estimate(poses_budget_estimate(scene, plot=plot is not None, dtype=dtype),
                    memory_budget(max_memory, name="--max-memory"))
     scene.check()
-    times = scene.times()
-    if scene.n_leaves * times.size > _PROGRESS_WORK:
-        from leafwind._progress import progress_bar
+    from leafwind.scene.poses_file import stream_poses
 
-        with progress_bar("poses") as progress:
-            arrays = poses_arrays(scene, times, progress=progress, dtype=dtype)
-    else:
-        arrays = poses_arrays(scene, times, dtype=dtype)
-    png = None
-    if plot is not None:
+    times = scene.times()
+    head: dict[str, np.ndarray] = {}
+
+    def write_npz(tmp: Path) -> None:  # streamed: a tile of leaves × frames in memory
+        rows = 6 if plot is not None else 0
+        if scene.n_leaves * times.size > _PROGRESS_WORK:
+            from leafwind._progress import progress_bar
+
+            with progress_bar("poses") as progress:
+                head.update(stream_poses(scene, tmp, times, progress=progress, dtype=dtype,
+                                         head=rows))
+        else:
+            head.update(stream_poses(scene, tmp, times, dtype=dtype, head=rows))
+
+    def write_png(tmp: Path) -> None:
         from leafwind.scene.trajectories import trajectories_figure
 
-        png = trajectories_figure(scene, arrays, compare_helix=compare_helix)
-    _write_outputs(output, arrays, plot, png)
+        with open(tmp, "wb") as fh:
+            fh.write(trajectories_figure(scene, head, compare_helix=compare_helix))
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    _write_outputs(output, write_npz, plot, write_png)
     out = Console(highlight=False)
-    shapes = ", ".join(f"{k} {arrays[k].shape}" for k in POSES_ARRAYS[1:3])
+    shapes = ", ".join(f"{k} {(scene.n_leaves, times.size, 4, 4)}" for k in POSES_ARRAYS[1:3])
     note = "" if dtype == "float64" else f", {dtype}"
     # soft_wrap: a narrow terminal wraps the line where it must, never inside a shape.
     out.print(f"wrote {output}: {plural(scene.n_leaves, 'leaf', 'leaves')} × "
               f"{plural(times.size, 'frame')} ({shapes}{note})", soft_wrap=True)
-    if png is not None:
+    if plot is not None:
         out.print(f"wrote {plot}", soft_wrap=True)
-    return arrays
+    return Path(output)
 
 
-def _write_outputs(output: Path, arrays: dict[str, np.ndarray], plot: Path | None,
-                   png: bytes | None) -> None:
-    """The .npz and its plot as one set: both, or neither (the older files kept). The
-    .npz is streamed into its temporary file as it is compressed."""
+def _write_outputs(output: Path, npz: Any, plot: Path | None, png: Any) -> None:
+    """The .npz and its plot as one set: both, or neither (the older files kept); each
+    written by its function into its temporary file, the .npz first."""
     from leafwind._io import write_files_atomic
-    from leafwind.export.arrays import npz_writer
 
-    files: dict[Path, Any] = {Path(output): npz_writer(arrays)}
-    if plot is not None and png is not None:
+    files: dict[Path, Any] = {Path(output): npz}
+    if plot is not None:
         files[Path(plot)] = png
     write_files_atomic(files)
 
@@ -267,6 +279,6 @@ def run_wind(scene: Any, *, points: np.ndarray, output: Path,
     out = Console(highlight=False)
     out.print(f"wrote {output}: gust {arrays['gust'].shape} at {len(points)} points "
               f"(correlation length {scene.wind.correlation_length:.3g} m)", soft_wrap=True)
-    if png is not None:
+    if plot is not None:
         out.print(f"wrote {plot}", soft_wrap=True)
-    return arrays
+    return Path(output)
