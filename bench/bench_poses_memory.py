@@ -60,7 +60,7 @@ def run(quick: bool = False, leaves: tuple[int, ...] = (2000, 20000),
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in leaves[:1] if quick else leaves:
-            frames = round(duration * 30) + 1
+            frames = round(duration * 30)
             peaks = {}
             for mode in ("in_memory", "streamed"):
                 rss, secs = _measure(mode, n, duration, Path(tmp))

@@ -411,9 +411,10 @@ def poses_cmd(
       bank_* ...                   every noise channel per axis (see docs/poses.md)
 
     Every array, with bank_*: docs/poses.md. --dtype float32 stores the seven motion arrays
-    in float32 (times and parameters unchanged). The arrays are held whole until the file
-    is written (352 bytes per leaf-frame, 176 in float32): past the memory budget the
-    command refuses with the figure (docs/limits.md).
+    in float32 (times and parameters unchanged). The arrays are streamed into the file a
+    tile of leaves × frames at a time: the memory does not grow with the frames, but the
+    output's disk needs their uncompressed size (352 bytes per leaf-frame, 176 in float32)
+    free while it writes (docs/limits.md).
     """
     from leafwind.scene import load_scene
     from leafwind.scene.cli_support import check_time_options, run_poses
