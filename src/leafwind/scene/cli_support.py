@@ -195,11 +195,13 @@ def run_poses(scene: Any, *, output: Path, plot: Path | None = None,
 
 
 def _write_outputs(output: Path, npz: Any, plot: Path | None, png: Any) -> None:
-    """The .npz and its plot as one set: both, or neither (the older files kept); each
-    written by its function into its temporary file, the .npz first."""
+    """The .npz and its plot as one set: both, or neither (the older files kept), the .npz
+    first. ``npz``: its arrays (streamed into the file as it is compressed) or a function
+    that writes it; ``png``: the plot's bytes or a function that writes it."""
     from leafwind._io import write_files_atomic
+    from leafwind.export.arrays import npz_writer
 
-    files: dict[Path, Any] = {Path(output): npz}
+    files: dict[Path, Any] = {Path(output): npz if callable(npz) else npz_writer(npz)}
     if plot is not None:
         files[Path(plot)] = png
     write_files_atomic(files)
