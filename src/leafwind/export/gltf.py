@@ -195,10 +195,11 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index:
             v = quat_continuous(v)
         inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
         out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
-    anim.samplers.append(gl.AnimationSampler(input=inp, output=out, interpolation="LINEAR"))
-    anim.channels.append(gl.AnimationChannel(
-        sampler=len(anim.samplers) - 1,
-        target=gl.AnimationChannelTarget(node=index, path=path)))
+    # Plain JSON dicts, not pygltflib objects: one leaf has up to four of each, and
+    # building and walking the objects was a fifth of the bake (docs/benchmarks.md).
+    anim.samplers.append({"input": inp, "interpolation": "LINEAR", "output": out})
+    anim.channels.append({"sampler": len(anim.samplers) - 1,
+                          "target": {"node": index, "path": path}})
 
 
 def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
