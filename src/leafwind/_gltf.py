@@ -36,8 +36,8 @@ from numpy.typing import ArrayLike
 from leafwind._budget import GLB_MAX_BYTES
 from leafwind.errors import ExportError
 
-__all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker", "remove_old_sides", "side_name",
-           "side_name_pattern"]
+__all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker", "JsonDict", "remove_old_sides",
+           "side_name", "side_name_pattern"]
 
 #: Hex digits of SHA-256 in a side file's name: 48 bits, so two versions of one export
 #: in a folder never share a name by chance.
@@ -68,6 +68,19 @@ _FIELDS: dict[type, tuple[str, ...] | None] = {}
 _SCALARS = frozenset({str, int, float, bool})
 
 
+class JsonDict(dict):
+    """A document entry already as its JSON: written as it is, not walked.
+
+    Its keys are in the order of the pygltflib class it stands for (the order in which
+    :func:`_plain` would write that object, so the bytes are the same), and nothing in it is
+    None, an empty list or an empty dict; values are Python scalars, lists and dicts only.
+    A baked scene has several entries per leaf (accessors, buffer views, nodes, samplers,
+    channels): as objects, building and walking them was most of the packing.
+    """
+
+    __slots__ = ()
+
+
 def _plain(obj: Any) -> Any:
     """pygltflib objects → JSON-ready dicts and lists, dropping None, [] and {}.
 
@@ -75,7 +88,7 @@ def _plain(obj: Any) -> Any:
     are ints and floats), each dataclass's field names cached once per type.
     """
     t = type(obj)
-    if t in _SCALARS:
+    if t in _SCALARS or t is JsonDict:
         return obj
     if t is list or t is tuple:
         return [v if type(v) in _SCALARS else _plain(v) for v in obj]
@@ -139,11 +152,14 @@ class GltfPacker:
     # ------------------------------------------------------------------ binary data
     def add_view(self, data: bytes, *, target: int | None = None) -> int:
         """Append ``data`` as a buffer view (4-byte aligned); return its index."""
-        self._blobs.append(b"\0" * _pad(self._size))
-        self._size += _pad(self._size)
-        view = gl.BufferView(buffer=0, byteOffset=self._size, byteLength=len(data))
+        pad = _pad(self._size)
+        if pad:
+            self._blobs.append(b"\0" * pad)
+            self._size += pad
+        # pygltflib.BufferView's field order (JsonDict).
+        view = JsonDict(buffer=0, byteOffset=self._size, byteLength=len(data))
         if target is not None:
-            view.target = target
+            view["target"] = target
         self._blobs.append(bytes(data))
         self._size += len(data)
         self.doc.bufferViews.append(view)
@@ -182,21 +198,20 @@ class GltfPacker:
         if not finite and a.dtype.kind == "f" and not np.isfinite(a).all():
             raise ExportError("accessor values must be finite")
         raw = a.tobytes()
-        key = (raw + str(a.shape).encode(), target, minmax)
-        if dedupe and key in self._dedupe:
+        key = (raw + str(a.shape).encode(), target, minmax) if dedupe else None
+        if key is not None and key in self._dedupe:
             return self._dedupe[key]
-        acc = gl.Accessor(bufferView=self.add_view(raw, target=target), byteOffset=0,
-                          componentType=_COMPONENT[a.dtype], count=int(a.shape[0]),
-                          type=_TYPE[a.shape[1]])
-        if normalized:
-            acc.normalized = True
+        # pygltflib.Accessor's field order (JsonDict); it writes normalized even when false.
+        acc = JsonDict(bufferView=self.add_view(raw, target=target), byteOffset=0,
+                       componentType=_COMPONENT[a.dtype], normalized=bool(normalized),
+                       count=int(a.shape[0]), type=_TYPE[a.shape[1]])
         if minmax:
-            cast = float if a.dtype.kind == "f" else int
-            acc.min = [cast(v) for v in a.min(axis=0)]
-            acc.max = [cast(v) for v in a.max(axis=0)]
+            # tolist: Python floats (ints) of exactly the stored values
+            acc["max"] = a.max(axis=0).tolist()
+            acc["min"] = a.min(axis=0).tolist()
         self.doc.accessors.append(acc)
         index = len(self.doc.accessors) - 1
-        if dedupe:
+        if key is not None:
             self._dedupe[key] = index
         return index
 

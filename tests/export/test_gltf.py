@@ -335,3 +335,46 @@ def test_bark_tubes_taper_as_the_trees_branches(exported, read_gltf):
         ring = np.hypot(pos[:, 0], pos[:, 1])
         top, base = ring[pos[:, 2] > 0.5].max(), ring[pos[:, 2] < 0.5].max()
         assert top / base == pytest.approx(tapers[b], rel=1e-6)
+
+
+def _as_objects(doc):
+    """``doc`` with every JsonDict entry rebuilt as the pygltflib object it stands for."""
+    import copy
+
+    import pygltflib as gl
+
+    from leafwind._gltf import JsonDict
+
+    def obj(cls, d):
+        return cls(**d) if type(d) is JsonDict else d
+
+    out = copy.copy(doc)
+    out.accessors = [obj(gl.Accessor, a) for a in doc.accessors]
+    out.bufferViews = [obj(gl.BufferView, v) for v in doc.bufferViews]
+    out.nodes = [obj(gl.Node, n) for n in doc.nodes]
+    out.animations = []
+    for a in doc.animations:
+        channels = [gl.AnimationChannel(sampler=c["sampler"],
+                                        target=gl.AnimationChannelTarget(**c["target"]))
+                    if type(c) is JsonDict else c for c in a.channels]
+        out.animations.append(replace(a, channels=channels, samplers=[
+            obj(gl.AnimationSampler, s) for s in a.samplers]))
+    return out
+
+
+@pytest.mark.parametrize("options", [{"tolerance": 1e-3}, {"loop": False}])
+def test_json_entries_write_the_bytes_of_pygltflib_objects(options):
+    """The accessors, buffer views, nodes, samplers and channels are JsonDicts: their JSON
+    is byte for byte that of the pygltflib objects (field order, false and 0 kept), static
+    node properties set after the node included."""
+    from leafwind._gltf import GltfPacker, JsonDict
+    from leafwind.export.gltf import scene_packer
+
+    # Calm air on a twig: some channels are static (set on the node, not animated).
+    sc = scene(seed=3, duration=1.0, fps=12.0, wind={"speed": 0.0},
+               layout={"kind": "twig", "pairs": 2})
+    doc, _, _, _ = scene_packer(sc, texture_resolution=16, **options)._finish(embed=True,
+                                                                               stem="")
+    assert all(type(n) is JsonDict for n in doc.nodes)
+    assert any("translation" in n and "mesh" in n for n in doc.nodes)  # a static lamina
+    assert GltfPacker._json(doc) == GltfPacker._json(_as_objects(doc))

@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 
 from leafwind import __version__
 from leafwind._budget import MAX_LEAF_FRAMES, check_estimate, memory_budget
-from leafwind._gltf import GltfPacker, remove_old_sides
+from leafwind._gltf import GltfPacker, JsonDict, remove_old_sides
 from leafwind._io import check_writable, write_bytes_atomic, write_files_atomic
 from leafwind._validate import check_int
 from leafwind.errors import ExportError
@@ -170,7 +170,20 @@ def _prepare(times: NDArray, values: NDArray, tol: Any,
     return static, keep
 
 
-def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index: int,
+#: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes).
+_NODE_KEYS = ("mesh", "skin", "rotation", "translation", "scale", "children", "matrix",
+              "camera", "name")
+
+
+def _set_static(node: JsonDict, path: str, value: list[float]) -> None:
+    """``node[path] = value``, the node's keys kept in pygltflib's order."""
+    node[path] = value
+    items = [(k, node[k]) for k in _NODE_KEYS if k in node]
+    node.clear()
+    node.update(items)
+
+
+def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index: int,
           path: str, v: NDArray, static: bool, keep: NDArray | None, is_rot: bool,
           v32: NDArray | None = None, inp: int | None = None) -> None:
     """One channel: a static node property, or a sampler + channel of the animation.
@@ -180,7 +193,7 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index:
     """
     if static:
         val = v[0] / np.linalg.norm(v[0]) if is_rot else v[0]
-        setattr(node, path, [float(x) for x in val])
+        _set_static(node, path, [float(x) for x in val])
         return
     if keep is None:
         if inp is None:
@@ -195,11 +208,11 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: gl.Node, index:
             v = quat_continuous(v)
         inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
         out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
-    # Plain JSON dicts, not pygltflib objects: one leaf has up to four of each, and
-    # building and walking the objects was a fifth of the bake (docs/benchmarks.md).
-    anim.samplers.append({"input": inp, "interpolation": "LINEAR", "output": out})
-    anim.channels.append({"sampler": len(anim.samplers) - 1,
-                          "target": {"node": index, "path": path}})
+    # JsonDicts in pygltflib's field order, not pygltflib objects: one leaf has up to four
+    # of each, and building and walking the objects was a fifth of the bake.
+    anim.samplers.append(JsonDict(input=inp, interpolation="LINEAR", output=out))
+    anim.channels.append(JsonDict(sampler=len(anim.samplers) - 1,
+                                  target={"node": index, "path": path}))
 
 
 def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
@@ -283,16 +296,17 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     for i, b in enumerate(rig.branch_index):
         children[b].append(nlf + i)
     radius = 0.5 * rig.branches.thickness
-    nodes = [gl.Node(name=f"branch_{b}", children=children[b]) for b in range(n_b)]
-    nodes += [gl.Node(name=f"branch_{b}_mesh", mesh=int(m_branch[b]),
-                      scale=[float(radius[b]), float(radius[b]), float(rig.branches.length[b])])
-              for b in range(n_b)]
-    nodes += [gl.Node(name=f"leaf_{i}", children=[nla + i, npe + i],
-                      translation=[float(v) for v in leaf_t[i]],
-                      rotation=[float(v) for v in leaf_r[i]]) for i in range(n_l)]
-    nodes += [gl.Node(name=f"leaf_{i}_lamina", mesh=m_lamina,
-                      scale=[float(scale[i])] * 3) for i in range(n_l)]
-    nodes += [gl.Node(name=f"leaf_{i}_petiole", mesh=m_petiole) for i in range(n_l)]
+    # JsonDicts, keys in pygltflib.Node's order (_NODE_KEYS): the same bytes as objects,
+    # without building and walking five objects per leaf. tolist: Python floats.
+    nodes = [JsonDict(children=children[b], name=f"branch_{b}") for b in range(n_b)]
+    nodes += [JsonDict(mesh=int(m), scale=[r, r, length], name=f"branch_{b}_mesh")
+              for b, (m, r, length) in enumerate(zip(m_branch.tolist(), radius.tolist(),
+                                                     rig.branches.length.tolist(), strict=True))]
+    nodes += [JsonDict(rotation=r, translation=t, children=[nla + i, npe + i], name=f"leaf_{i}")
+              for i, (r, t) in enumerate(zip(leaf_r.tolist(), leaf_t.tolist(), strict=True))]
+    nodes += [JsonDict(mesh=m_lamina, scale=[s] * 3, name=f"leaf_{i}_lamina")
+              for i, s in enumerate(scale.tolist())]
+    nodes += [JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole") for i in range(n_l)]
     doc.nodes = nodes
     doc.scenes = [gl.Scene(name="leafwind",
                            nodes=[nb + int(b) for b in np.flatnonzero(rig.branches.parent < 0)])]
