@@ -31,7 +31,7 @@ from urllib.parse import quote
 
 import numpy as np
 import pygltflib as gl
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from leafwind._budget import GLB_MAX_BYTES
 from leafwind.errors import ExportError
@@ -214,6 +214,53 @@ class GltfPacker:
         if key is not None:
             self._dedupe[key] = index
         return index
+
+    def add_accessor_run(self, values: NDArray[np.float32], counts: ArrayLike,
+                         widths: ArrayLike) -> int:
+        """Many float32 accessors at once, each in its own buffer view; return the first's
+        index (the others follow it).
+
+        The same document and bytes as :meth:`add_accessor` (``finite=True``, no target,
+        no min/max) called on each in turn, built from one buffer piece.
+
+        Parameters
+        ----------
+        values : ndarray, float32, (Σ counts·widths,)
+            The accessors' values one after the other, each row-major; finite (checked by
+            the caller).
+        counts, widths : array_like of int, (A,)
+            Each accessor's elements (≥ 1) and components (1, 2, 3, 4, 9 or 16).
+        """
+        v = np.ascontiguousarray(values)
+        n = np.asarray(counts, dtype=np.int64)
+        k = np.asarray(widths, dtype=np.int64)
+        if v.dtype != np.float32 or v.ndim != 1:
+            raise ExportError(f"accessor run values must be 1-D float32, got {v.dtype} "
+                              f"{v.shape}")
+        if (n.shape != k.shape or n.ndim != 1 or (n < 1).any() or int((n * k).sum()) != v.size
+                or not np.isin(k, list(_TYPE)).all()):
+            raise ExportError(f"accessor run: counts {n.shape} and widths {k.shape} do not "
+                              f"fit {v.size} values")
+        first, view0 = len(self.doc.accessors), len(self.doc.bufferViews)
+        if not n.size:
+            return first
+        pad = _pad(self._size)
+        if pad:
+            self._blobs.append(b"\0" * pad)
+            self._size += pad
+        lengths = 4 * n * k  # float32: every view starts 4-byte aligned, no padding between
+        offsets = self._size + np.cumsum(lengths) - lengths
+        self._blobs.append(v.tobytes())
+        self._size += 4 * v.size
+        # JsonDicts in pygltflib's field order, as add_view and add_accessor write them.
+        self.doc.bufferViews += [JsonDict(buffer=0, byteOffset=o, byteLength=length)
+                                 for o, length in zip(offsets.tolist(), lengths.tolist(),
+                                                      strict=True)]
+        self.doc.accessors += [JsonDict(bufferView=view0 + i, byteOffset=0, componentType=5126,
+                                        normalized=False, count=c, type=_TYPE[w])
+                               for i, (c, w) in enumerate(zip(n.tolist(), k.tolist(),
+                                                              strict=True))]
+        return first
 
     def add_png(self, png: bytes, name: str) -> int:
         """An image from PNG bytes (embedded in a .glb, a file beside a .gltf)."""

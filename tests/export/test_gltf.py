@@ -378,3 +378,40 @@ def test_json_entries_write_the_bytes_of_pygltflib_objects(options):
     assert all(type(n) is JsonDict for n in doc.nodes)
     assert any("translation" in n and "mesh" in n for n in doc.nodes)  # a static lamina
     assert GltfPacker._json(doc) == GltfPacker._json(_as_objects(doc))
+
+
+def _emit_leaf_by_leaf(p, anim, t32, nodes, lo, prepared, stored, inp):
+    """The reference for ``_emit_chunk``: ``_emit`` on each leaf's channels in turn."""
+    from leafwind.export.gltf import _emit
+
+    for j in range(len(stored[0])):
+        for (first, path, values, (static, _), is_rot), v32 in zip(prepared, stored,
+                                                                  strict=True):
+            node = first + lo + j
+            if inp is None and not static[j]:
+                inp = p.add_accessor(t32, minmax=True, dedupe=True)
+            _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]), None,
+                  is_rot, v32[j], inp)
+    return inp
+
+
+@pytest.mark.parametrize("every", [0, 3, 1])
+def test_chunk_of_channels_at_once_writes_the_bytes_of_one_at_a_time(monkeypatch, every):
+    """A chunk's channels emitted as one accessor run (every key kept) give the bytes of
+    emitting them one by one, with none, some or all channels static (forced: every
+    ``every``-th channel of each kind), over several chunks."""
+    import leafwind.export.gltf as g
+
+    real_static = g._static
+
+    def static(values):
+        out = real_static(values)
+        if every:
+            out[::every] = True
+        return out
+
+    monkeypatch.setattr(g, "_static", static)
+    sc = scene(seed=4, duration=0.5, fps=12.0, layout={"kind": "twig", "pairs": 4})
+    fast = gltf_bytes(sc, texture_resolution=16, leaves_per_chunk=3)
+    monkeypatch.setattr(g, "_emit_chunk", _emit_leaf_by_leaf)
+    assert gltf_bytes(sc, texture_resolution=16, leaves_per_chunk=3) == fast

@@ -215,6 +215,43 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
                                   target={"node": index, "path": path}))
 
 
+def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[JsonDict],
+                lo: int, prepared: list[tuple], stored: list[NDArray[np.float32]],
+                inp: int | None) -> int | None:
+    """A chunk of leaves whose moving channels keep every key: what :func:`_emit` does leaf
+    by leaf, channel by channel (the same document and bytes), with one accessor run.
+
+    ``prepared``: per channel kind ``(first node, path, values (L, T, k), (static, keep),
+    is_rot)``; ``stored``: the values as stored; ``inp``: the accessor of every key time
+    (None: not made yet). Returns it.
+    """
+    for first, path, values, (static, _), is_rot in prepared:
+        for j in np.flatnonzero(static).tolist():
+            _emit(p, anim, t32, nodes[first + lo + j], first + lo + j, path, values[j], True,
+                  None, is_rot)
+    moving = np.stack([~static for *_, (static, _), _ in prepared], axis=1)  # (L, kinds)
+    if not moving.any():
+        return inp
+    if inp is None:
+        inp = p.add_accessor(t32, minmax=True, dedupe=True)
+    n_l, n_t = moving.shape[0], t32.size
+    widths = np.array([v.shape[2] for v in stored])
+    # The moving channels' values leaf by leaf, kind by kind: _emit's order in the buffer.
+    flat = np.concatenate([v.reshape(n_l, -1) for v in stored], axis=1)
+    data = flat[np.repeat(moving, n_t * widths, axis=1)]
+    leaf, kind = np.nonzero(moving)  # row-major: the same order
+    first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
+    firsts = np.array([f for f, *_ in prepared])
+    paths = [path for _, path, *_ in prepared]
+    s0 = len(anim.samplers)
+    anim.samplers += [JsonDict(input=inp, interpolation="LINEAR", output=first + i)
+                      for i in range(leaf.size)]
+    anim.channels += [JsonDict(sampler=s0 + i, target={"node": node, "path": paths[c]})
+                      for i, (node, c) in enumerate(zip((firsts[kind] + lo + leaf).tolist(),
+                                                         kind.tolist(), strict=True))]
+    return inp
+
+
 def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
     """A chunk's channels (C, T, k) as stored, checked finite once for all of them."""
     v32 = _unit32(values) if is_rot else _f32(values)
@@ -346,6 +383,12 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
              False),
         ]
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+        if all(k is None for *_, (_, keep), _ in prepared for k in keep):
+            inp_all = _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp_all)
+            del tr, prepared, stored
+            if progress is not None:
+                progress(hi, n_l)
+            continue
         for j in range(hi - lo):
             for (first, path, values, (static, keep), is_rot), v32 in zip(
                     prepared, stored, strict=True):
