@@ -81,6 +81,9 @@ class JsonDict(dict):
     __slots__ = ()
 
 
+_WRITTEN = _SCALARS | {JsonDict}  # written as they are
+
+
 def _plain(obj: Any) -> Any:
     """pygltflib objects → JSON-ready dicts and lists, dropping None, [] and {}.
 
@@ -88,10 +91,10 @@ def _plain(obj: Any) -> Any:
     are ints and floats), each dataclass's field names cached once per type.
     """
     t = type(obj)
-    if t in _SCALARS or t is JsonDict:
+    if t in _WRITTEN:
         return obj
     if t is list or t is tuple:
-        return [v if type(v) in _SCALARS else _plain(v) for v in obj]
+        return [v if type(v) in _WRITTEN else _plain(v) for v in obj]
     if t is dict:
         items: Any = obj.items()
     else:
