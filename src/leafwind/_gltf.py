@@ -1,14 +1,16 @@
 """glTF 2.0 buffer packing: numpy arrays → accessors, one binary buffer, ``.glb`` or files.
 
-pygltflib holds the document (nodes, meshes, materials, animations); this module owns the
-bytes: every array goes into its own 4-byte aligned buffer view of one buffer, with the
-accessor's ``min``/``max`` computed from the values exactly as stored (float32), as the
-Khronos validator demands. Images are kept aside until the end, so the same document can
-become a single ``.glb`` (images embedded in the binary chunk) or a ``.gltf`` with a ``.bin``
-and ``.png`` files beside it. Those side files' names carry a hash of their bytes
-(``scene.3f9c0a1b2d4e.bin``, ``scene_leaf.0d1e2f3a4b5c.png``, :func:`side_name`), so a
-``.gltf`` always names its own buffer and images: a reader never pairs a ``.gltf`` with
-another export's ``.bin``, whatever was interrupted or ran at the same time.
+pygltflib holds the document (nodes, meshes, materials, animations; entries that come by the
+thousand, such as accessors, buffer views and a baked scene's nodes, may be
+:class:`JsonDict` s, written as they are); this module owns the bytes: every array goes
+into its own 4-byte aligned buffer view of one buffer, with the accessor's ``min``/``max``
+computed from the values exactly as stored (float32), as the Khronos validator demands.
+Images are kept aside until the end, so the same document can become a single ``.glb``
+(images embedded in the binary chunk) or a ``.gltf`` with a ``.bin`` and ``.png`` files
+beside it. Those side files' names carry a hash of their bytes (``scene.3f9c0a1b2d4e.bin``,
+``scene_leaf.0d1e2f3a4b5c.png``, :func:`side_name`), so a ``.gltf`` always names its own
+buffer and images: a reader never pairs a ``.gltf`` with another export's ``.bin``,
+whatever was interrupted or ran at the same time.
 
 It knows nothing of leaves or animation, and imports only numpy, pygltflib and
 :mod:`leafwind.errors`, so every layer may use it: the static leaf writer
