@@ -13,9 +13,34 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["ProgressFn", "progress_bar"]
+__all__ = ["ProgressFn", "bar_columns", "progress_bar", "terminal_console"]
 
 ProgressFn = Callable[[int, int], None]
+
+
+def terminal_console(console: Any = None) -> Any:
+    """``console``, or a rich console on stderr, where it is a terminal; None elsewhere."""
+    from rich.console import Console
+
+    if console is None:
+        console = Console(stderr=True, highlight=False) if sys.stderr.isatty() else None
+    return console if console is not None and console.is_terminal else None
+
+
+def bar_columns(label: str, *fields: str) -> list[Any]:
+    """The bar's columns: ``label``, the bar, done/total, ``fields`` (rich text templates),
+    elapsed time and ETA."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return [TextColumn(label), BarColumn(), MofNCompleteColumn(),
+            *(TextColumn(f) for f in fields),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
 
 
 @contextmanager
@@ -32,26 +57,13 @@ def progress_bar(label: str, *, rate: str | None = None,
     console : rich.console.Console, optional
         Where to draw; default stderr, and only when stderr is a terminal.
     """
-    from rich.console import Console
+    from rich.progress import Progress
 
+    console = terminal_console(console)
     if console is None:
-        console = Console(stderr=True, highlight=False) if sys.stderr.isatty() else None
-    if console is None or not console.is_terminal:
         yield None
         return
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    columns: list[Any] = [TextColumn(label), BarColumn(), MofNCompleteColumn()]
-    if rate:
-        columns.append(TextColumn("{task.fields[rate]} " + rate))
-    columns += [TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+    columns = bar_columns(label, *(["{task.fields[rate]} " + rate] if rate else []))
     with Progress(*columns, console=console, transient=True) as bar:
         task = bar.add_task(label, total=None, rate="-")
         start = time.perf_counter()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -19,25 +18,15 @@ EXIT_FAILED = 3
 def batch_progress(console: Any = None) -> Iterator[Callable[[Any], None] | None]:
     """A progress callback over jobs (done, running, failed, ETA) drawing a rich bar on
     stderr where stderr is a terminal; None elsewhere."""
-    from rich.console import Console
+    from rich.progress import Progress
 
+    from leafwind._progress import bar_columns, terminal_console
+
+    console = terminal_console(console)
     if console is None:
-        console = Console(stderr=True, highlight=False) if sys.stderr.isatty() else None
-    if console is None or not console.is_terminal:
         yield None
         return
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    columns = [TextColumn("jobs"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[running]} running, {task.fields[failed]} failed"),
-               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+    columns = bar_columns("jobs", "{task.fields[running]} running, {task.fields[failed]} failed")
     with Progress(*columns, console=console, transient=True) as bar:
         task = bar.add_task("jobs", total=None, running=0, failed=0)
 
