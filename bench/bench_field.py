@@ -9,29 +9,16 @@ two gust reads per axis).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from bench.bench_render import SAME_TREE_BRANCHES, _interleaved_updates, _scene
+from bench.bench_render import frame_seconds as _frame
 
 FIELDS = {"single": float("inf"), "breeze": None, "fine": 0.3}
 
 
 def _with_field(sc, length):
     return sc if length is None else sc.with_(wind={"gust_length": length})
-
-
-def _frame(r, t: float, pose_only: bool) -> float:
-    """Seconds to ``ctx.finish()`` of one frame (or of the pose pass alone)."""
-    a = time.perf_counter()
-    if pose_only:
-        r._bind()
-        r._pose_pass(t)
-    else:
-        r.render_to_fbo(t)
-    r.ctx.finish()
-    return time.perf_counter() - a
 
 
 def _interleaved_frames(renderers: dict, frames: int, pose_only: bool) -> dict[str, float]:

@@ -173,6 +173,18 @@ def _look_rows(ctx, quick: bool) -> list[dict]:
     return rows
 
 
+def frame_seconds(r, t: float, pose_only: bool = False) -> float:
+    """Seconds to ``ctx.finish()`` of one frame at ``t`` (or of the GPU pose pass alone)."""
+    a = time.perf_counter()
+    if pose_only:
+        r._bind()
+        r._pose_pass(t)
+    else:
+        r.render_to_fbo(t)
+    r.ctx.finish()
+    return time.perf_counter() - a
+
+
 def _frame_pair(a_r, b_r, frames: int, *, pose_only: bool = False) -> tuple[float, float]:
     """Median seconds a frame (drawn and finished, no read-back) of two renderers, frame
     by frame in turn, the first of each pair alternating, after one warm-up pair.
@@ -182,15 +194,9 @@ def _frame_pair(a_r, b_r, frames: int, *, pose_only: bool = False) -> tuple[floa
     for i in range(frames + 1):
         t = (i + 1) / 30
         for r, acc in order:
-            a = time.perf_counter()
-            if pose_only:
-                r._bind()
-                r._pose_pass(t)
-            else:
-                r.render_to_fbo(t)
-            r.ctx.finish()
+            dt = frame_seconds(r, t, pose_only)
             if i:
-                acc.append(time.perf_counter() - a)
+                acc.append(dt)
         order.reverse()
     return float(np.median(ta)), float(np.median(tb))
 
