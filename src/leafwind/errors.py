@@ -70,6 +70,8 @@ class LeafwindError(ValueError):
     allowed : str, optional
         What is allowed, as a phrase that follows "must be" (``"in (1, 3)"``, ``"≥ 1"``,
         ``"one of 'mpd', 'sra'"``).
+    hint : str, optional
+        Said after the rest, ``; did you mean 'sra'?``.
     """
 
     def __init__(
@@ -79,8 +81,10 @@ class LeafwindError(ValueError):
         param: str | None = None,
         value: object = _UNSET,
         allowed: str | None = None,
+        hint: str | None = None,
     ) -> None:
         self.param = param
+        self.hint = hint
         self.value = None if value is _UNSET else value
         self.has_value = value is not _UNSET
         self.allowed = allowed
@@ -105,7 +109,8 @@ class LeafwindError(ValueError):
         if self.has_value:
             parts.append(("got " if self.allowed is None else ", got ")
                          + self.show_value(self.value))
-        return " ".join(parts).replace(" , got", ", got")
+        text = " ".join(parts).replace(" , got", ", got")
+        return f"{text}; {self.hint}" if self.hint else text
 
     @staticmethod
     def show_value(value: object) -> str:
@@ -151,10 +156,11 @@ class ConfigError(LeafwindError):
         allowed: str | None = None,
         source: str | None = None,
         more: int = 0,
+        hint: str | None = None,
     ) -> None:
         self.source = source or None
         self.more = more
-        super().__init__(message, param=param, value=value, allowed=allowed)
+        super().__init__(message, param=param, value=value, allowed=allowed, hint=hint)
 
     @staticmethod
     def show_value(value: object) -> str:

@@ -116,6 +116,12 @@ def test_output_format(tmp_path, monkeypatch, name, fmt):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["existing", "existing.d"]
 
 
+def test_an_image_output_points_to_poster_and_frames(tmp_path):
+    with pytest.raises(ExportError, match=r"got '.*still\.png'; .*--poster still\.png.*frames/"):
+        output_format(str(tmp_path / "still.png"))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_folder_target_that_is_a_file_is_refused(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(ExportError, match=r"cannot write .*f/'"):

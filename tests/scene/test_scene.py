@@ -58,7 +58,12 @@ def test_default_scene_is_the_branch_in_a_moderate_breeze():
     ("duraton = 3", r"did you mean 'duration'"),
     ("[motion.x]\nbeta = 3.4", r"motion\.x\.beta must be < 3, got 3\.4"),
     ("[layout]\nkind = 'bush'", r"layout\.kind must be one of .*'canopy'.*, got 'bush'"),
-    ("[wind]\npreset = 'hurricane'", r"wind\.preset must be one of"),
+    ("[wind]\npreset = 'hurricane'", r"wind\.preset must be one of[^;]*, got 'hurricane'$"),
+    ("[wind]\npreset = 'gentel-breeze'",
+     r"got 'gentel-breeze'; did you mean 'gentle-breeze'\?$"),
+    ("[layout]\nkind = 'tree'\npreset = 'cornus-walter'",
+     r"layout\.preset must be .*got 'cornus-walter'; did you mean 'cornus-walteri'\?$"),
+    ("[motion.x]\nmethod = 'spectrl'", r"got 'spectrl'; did you mean 'spectral'\?$"),
     ("fps = 'fast'", r"fps must be a valid number.*got 'fast'"),
     ("x = [", r"invalid TOML"),
 ])

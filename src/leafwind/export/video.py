@@ -71,8 +71,13 @@ def output_format(path: str | os.PathLike[str]) -> str:
         raise ExportError(param="output", value=text,
                           allowed="a video (out.mp4, out.gif) or a folder for PNG frames "
                                   "ending in / (frames/)")
+    hint = None
+    if p.suffix.lower() in (".png", ".jpg", ".jpeg"):
+        hint = ("for one still image, render a video and add --poster "
+                f"{p.name}, or give a folder (frames/) for every frame as PNG")
     raise ExportError(param="output", value=text,
-                      allowed="a .mp4 or .gif file, or a folder for PNG frames (frames/)")
+                      allowed="a .mp4 or .gif file, or a folder for PNG frames (frames/)",
+                      hint=hint)
 
 
 def check_output_file(path: str | os.PathLike[str]) -> Path:

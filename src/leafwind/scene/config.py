@@ -16,6 +16,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -343,7 +344,15 @@ def _fields(err: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     if kind in ("model_type", "model_attributes_type", "dict_type"):
         # pydantic names its class here ("instance of LayoutConfig"); say what TOML needs.
         return path, {"allowed": f"a table ([{path}])", "value": err.get("input")}
-    return path, {"allowed": _allowed(err), "value": err.get("input")}
+    allowed = _allowed(err)
+    fields: dict[str, Any] = {"allowed": allowed, "value": err.get("input")}
+    value = err.get("input")
+    if isinstance(value, str) and kind in ("literal_error", "value_error"):
+        names = re.findall(r"'([^']+)'", allowed)
+        close = difflib.get_close_matches(value, names, n=1, cutoff=0.6)
+        if close and close[0] != value:
+            fields["hint"] = f"did you mean {close[0]!r}?"
+    return path, fields
 
 
 def scene_error(key: str | None, message: str | None = None,
