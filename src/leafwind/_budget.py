@@ -57,6 +57,11 @@ MEMORY_FRACTION = 0.5
 MAX_LEAF_FRAMES = 10**10
 #: A ``.glb`` stores its length in 32 bits: a file cannot be larger than this.
 GLB_MAX_BYTES = 2**32 - 1
+#: The web page's data (meshes, packed rig, noise tables), bytes: past it a browser takes
+#: too long to decode and upload it (``leafwind export -o scene.html``, docs/web.md).
+WEB_MAX_BYTES = 512 * MiB
+#: Texels a side every WebGL2 GPU supports: the web page lays its textures out within it.
+WEB_TEXTURE_SIDE = 2048
 
 # Memory model (measured peak resident memory, rounded up; see docs/limits.md).
 #: Building a scene (layout + rig: frames, motion parameters, noise drives), per leaf.

@@ -26,6 +26,11 @@ LINKED = [
     ("pose.vert", "pose.frag", ("PART_LEAF",)),
     ("pose.vert", "pose.frag", ("PART_LEAF", "FLUTTER")),
     ("pose.vert", "pose.frag", ("PART_TWIG",)),
+    ("pose.vert", "pose.frag", ("PART_STRUCT",)),
+    # The web page's live wind (docs/web.md).
+    ("pose.vert", "pose.frag", ("PART_LEAF", "FLUTTER", "LIVE")),
+    ("pose.vert", "pose.frag", ("PART_TWIG", "LIVE")),
+    ("pose.vert", "pose.frag", ("PART_STRUCT", "LIVE")),
     ("draw.vert", "lit.frag", ()),
     ("draw.vert", "lit.frag", ("CLASSIC",)),
     ("draw.vert", "shadow.frag", ("SHADOW",)),

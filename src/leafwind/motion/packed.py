@@ -168,6 +168,20 @@ class PackedRig:
             [self.branch_rest[i].reshape(-1, 12), self.branch_sway[i], self.branch_offset[i],
              self.branch_size[i], self.branch_gust[i]], axis=1), dtype=F32)
 
+    def struct_records(self) -> NDArray[np.float32]:
+        """Per structural branch (:attr:`struct_index`), the structural pass's record
+        ``(S, 8, 4)`` (8 RGBA texels): rest rows, sway, offsets, (gust node, fraction,
+        parent's row in the structural set or -1, 0), then two texels the web page's live
+        wind fills (zeros here)."""
+        i = self.struct_index
+        out = np.zeros((i.size, 8, 4), dtype=F32)
+        out[:, 0:3] = self.branch_rest[i]
+        out[:, 3] = self.branch_sway[i]
+        out[:, 4] = self.branch_offset[i]
+        out[:, 5, 0:2] = self.branch_gust[i]
+        out[:, 5, 2] = self.branch_size[i, 3]
+        return out
+
 
 def _mix(drives: Any, rows: dict[int, int], naxes: int) -> NDArray[np.float32]:
     out = np.array([[-1.0], [0.0], [-1.0], [0.0], [1.0]]).repeat(naxes, 1)

@@ -143,6 +143,33 @@ def scene_bounds(scene: Any) -> NDArray[np.float64]:
     return np.stack([lo, hi])
 
 
+def scene_ground_y(scene: Any, look: Look, bounds: NDArray | None = None) -> float:
+    """The ground plane's height (:attr:`Renderer.ground_y`), GL-free."""
+    ground = scene.layout.ground
+    if ground is not None:
+        return float(ground)
+    lo, hi = scene_bounds(scene) if bounds is None else bounds
+    return float(lo[1] - look.ground_drop * 0.25 * float(np.linalg.norm(hi - lo)))
+
+
+def scene_camera(scene: Any, size: tuple[int, int], look: Look | None = None) -> Camera:
+    """The camera a render of ``scene`` at ``size`` uses by default: the scene's
+    ``[camera]``, or one framed on its bounds for that aspect (GL-free; the web export
+    shows the scene from it)."""
+    bounds = scene_bounds(scene)
+    cfg = getattr(scene, "config", None)
+    cam = getattr(cfg, "camera", None)
+    aspect = size[0] / size[1]
+    span = float(np.linalg.norm(bounds[1] - bounds[0]))
+    if cam is not None and "camera" in cfg.model_fields_set:
+        dist = float(np.linalg.norm(np.subtract(cam.position, cam.target)))
+        return Camera(eye=tuple(cam.position), target=tuple(cam.target), up=tuple(cam.up),
+                      fov=float(cam.fov), near=max(1e-3, 0.05 * min(dist, span)),
+                      far=max(100.0, 200 * span))
+    return frame_bounds(bounds, aspect=aspect,
+                        floor=scene_ground_y(scene, look or Look(), bounds))
+
+
 @dataclass
 class _Mesh:
     vbo: Any
@@ -312,16 +339,7 @@ class Renderer:
 
     # ------------------------------------------------------------------ setup
     def _scene_camera(self, scene: Any) -> Camera:
-        cfg = getattr(scene, "config", None)
-        cam = getattr(cfg, "camera", None)
-        aspect = self.size[0] / self.size[1]
-        span = float(np.linalg.norm(self.bounds[1] - self.bounds[0]))
-        if cam is not None and "camera" in cfg.model_fields_set:
-            dist = float(np.linalg.norm(np.subtract(cam.position, cam.target)))
-            return Camera(eye=tuple(cam.position), target=tuple(cam.target), up=tuple(cam.up),
-                          fov=float(cam.fov), near=max(1e-3, 0.05 * min(dist, span)),
-                          far=max(100.0, 200 * span))
-        return frame_bounds(self.bounds, aspect=aspect, floor=self.ground_y)
+        return scene_camera(scene, self.size, self.look)
 
     def _gpu_unsupported(self) -> str | None:
         """Why the pose pass cannot pose this rig (None: it can)."""
@@ -886,11 +904,7 @@ class Renderer:
     def ground_y(self) -> float:
         """The ground plane's height: the layout's ground (trees stand at y = 0), else
         ``Look.ground_drop`` scene sizes below the scene."""
-        ground = self.scene.layout.ground
-        if ground is not None:
-            return float(ground)
-        lo, hi = self.bounds
-        return float(lo[1] - self.look.ground_drop * 0.25 * float(np.linalg.norm(hi - lo)))
+        return scene_ground_y(self.scene, self.look, self.bounds)
 
     @property
     def triangles_per_frame(self) -> int:
