@@ -126,7 +126,7 @@ FLAGS: dict[str, dict[str, str]] = {
              "output": "--output", "plot": "--plot"},
     "export": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "texture_resolution": "--texture-size",
                "texture_size": "--texture-size", "tolerance": "--tolerance", "loop": "--loop",
-               "output": "--output"},
+               "output": "--output", "format": "--format", "fmt": "--format"},
     "mesh": {**_BUDGET_FLAGS, "texture_resolution": "--texture-size", "detail": "--detail",
              "max_triangles": "--max-triangles",
              "resolution": "--texture-size", "texture_size": "--texture-size",
@@ -482,8 +482,13 @@ def export_cmd(
     output: Annotated[
         Path, typer.Option("--output", "-o",
                            help="scene.glb (one file), scene.gltf (+ .bin, .png), scene.usda "
-                                "or .usdc / .usd (+ .png), or scene.usdz (one package).")
+                                "or .usdc / .usd (+ .png), scene.usdz (one package), or "
+                                "scene.html (the live web page, one file).")
     ] = Path("scene.glb"),
+    fmt: Annotated[str | None, typer.Option(
+        "--format", help="'web': the live web page as a folder (-o DIR/: index.html, "
+                         "leafwind-wind.js, the scene's data, three.js); 'html': one file.")
+    ] = None,
     duration: Annotated[float | None, typer.Option(help="Seconds (default: the scene's).")] = None,
     fps: Annotated[float | None, typer.Option(help="Keys per second (default: the scene's).")
                    ] = None,
@@ -498,7 +503,8 @@ def export_cmd(
     max_memory: Annotated[str | None, typer.Option(help=MAX_MEMORY_HELP)] = None,
     max_leaf_frames: Annotated[str | None, typer.Option(help=MAX_LEAF_FRAMES_HELP)] = None,
 ) -> None:
-    """Export the scene with its wind motion baked: a glTF 2.0 animation or a USD stage.
+    """Export the scene with its wind motion baked (a glTF 2.0 animation or a USD stage),
+    or live: a web page that plays the wind for ever (.html, or --format web).
 
     Memory grows with leaves × keys (the file, held about twice while it is joined): past
     the memory or work budget, or a .glb over 4 GiB, it refuses before any work with the
@@ -509,7 +515,7 @@ def export_cmd(
     for line in run_export(scene_file=scene_file, output=output, duration=duration, fps=fps,
                            seed=seed, tolerance=tolerance, loop=loop,
                            texture_size=texture_size, max_memory=max_memory,
-                           max_leaf_frames=max_leaf_frames):
+                           max_leaf_frames=max_leaf_frames, fmt=fmt):
         typer.echo(line)
 
 

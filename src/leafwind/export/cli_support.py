@@ -37,17 +37,22 @@ def exporter(output: Path, name: str = "output") -> Callable[..., list[Path]]:
 def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
                fps: float | None, seed: int | None, tolerance: float | None,
                loop: bool | None, texture_size: int, max_memory: str | None = None,
-               max_leaf_frames: str | int | None = None) -> list[str]:
+               max_leaf_frames: str | int | None = None, fmt: str | None = None) -> list[str]:
     """Export and return the lines to print; raises LeafwindError on bad input.
 
     Past the memory or work budget (``--max-memory``, ``--max-leaf-frames``), or a .glb
-    over 4 GiB, the refusal comes before the scene is built and names the flags.
+    over 4 GiB, the refusal comes before the scene is built and names the flags. A
+    ``.html`` output or ``fmt`` ``"web"`` / ``"html"`` writes the live web page
+    (:mod:`leafwind.export.web`).
     """
     from leafwind._budget import MAX_LEAF_FRAMES, memory_budget, parse_count
     from leafwind._io import check_writable
     from leafwind.export.usd import USD_SUFFIXES
     from leafwind.scene import load_scene
 
+    if fmt is not None or Path(output).suffix.lower() in (".html", ".htm"):
+        return _run_web(scene_file=scene_file, output=output, duration=duration, fps=fps,
+                        seed=seed, loop=loop, texture_size=texture_size, fmt=fmt)
     save = exporter(output)
     check_writable(output)  # before the scene's work
     budget = memory_budget(max_memory, name="--max-memory")
@@ -63,6 +68,22 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
                      loop=loop, texture_resolution=texture_size, progress=progress,
                      max_memory=budget, max_leaf_frames=work)
     return [f"wrote {p}" for p in paths]
+
+
+def _run_web(*, scene_file: Path | None, output: Path, duration: float | None,
+             fps: float | None, seed: int | None, loop: bool | None, texture_size: int,
+             fmt: str | None) -> list[str]:
+    from leafwind.export.web import check_web_path, save_web
+    from leafwind.scene import load_scene
+
+    fmt = check_web_path(output, fmt)
+    scene = load_scene(scene_file)
+    changes = {k: v for k, v in (("seed", seed), ("duration", duration), ("fps", fps),
+                                 ("loop", loop)) if v is not None}
+    if changes:
+        scene = scene.with_(**changes)
+    paths = save_web(output, scene, fmt=fmt, texture_resolution=texture_size)
+    return [f"wrote {paths[0] if fmt == 'html' else output}"]
 
 
 def export_progress(console: Any = None, *, label: str = "baking leaves"):

@@ -100,7 +100,8 @@ def check_web_path(output: str | os.PathLike[str], fmt: str | None = None,
         if p.exists() and not p.is_dir():
             raise ExportError(param=name, value=str(output),
                               allowed="a folder (a file of that name is in the way)")
-        check_writable(p)
+        # The folder is built beside it and renamed whole: its parent must take files.
+        check_writable(p.parent / "index.html" if p.is_dir() else p, shown=p)
     return fmt
 
 
@@ -116,6 +117,17 @@ def _png_data_url(img: NDArray[np.uint8]) -> str:
     buf = io.BytesIO()
     Image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG", optimize=False)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _check_page_size(leaves: int, nbytes: int) -> None:
+    from leafwind import _budget
+
+    limit = _budget.WEB_MAX_BYTES
+    if nbytes > limit:
+        raise ExportError(param="scene",
+                          value=f"{leaves} leaves ({nbytes / 2**20:.1f} MiB of data)",
+                          allowed=f"a page of at most {limit / 2**20:.0f} MiB of data "
+                                  f"(fewer leaves, or export glTF)")
 
 
 def _channel_kinds(rig: Any) -> NDArray[np.float32]:
@@ -190,8 +202,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
         ``struct_index (S,)`` (int32), per wind ``noise_K (C, W, 2)`` and ``chan_K (C, 4)``,
         the meshes' ``mesh_NAME_vertices (V, 8)`` and ``mesh_NAME_indices`` (uint32).
     """
-    from leafwind import __version__
-    from leafwind._budget import WEB_MAX_BYTES, WEB_TEXTURE_SIDE
+    from leafwind import __version__, _budget
     from leafwind.geometry import lamina_mesh, petiole_mesh
     from leafwind.motion.packed import pack_rig
     from leafwind.render import shaders as S
@@ -202,7 +213,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     n, nb = pk.n_leaves, pk.n_branches
     flutter = pk.flutter_chan is not None
     stride = 9 if flutter else 8  # texels a leaf of the pose output (lamina, petiole, bend)
-    side = WEB_TEXTURE_SIDE
+    side = _budget.WEB_TEXTURE_SIDE
     for what, count, per in (("leaves", n, side // stride), ("leaf-bearing branches",
                              pk.twig_index.size, side // 4),
                              ("structural branches", pk.struct_index.size,
@@ -256,6 +267,11 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     }
     for name, m in meshes.items():
         arrays[f"mesh_{name}_vertices"], arrays[f"mesh_{name}_indices"] = _mesh_arrays(m)
+    # Refused before the presets' rigs are built (each preset's tables at least as large).
+    from leafwind.motion.wind import PRESETS
+
+    _check_page_size(n, sum(a.nbytes for a in arrays.values())
+                     + presets * len(PRESETS) * (pk.noise.nbytes + pk.chan_info.nbytes))
     wind = scene.wind
     preset_rows = []
     for p in (_preset_tables(scene, pk) if presets else []):
@@ -267,11 +283,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
                             "noise": f"noise_{key}", "chan": f"chan_{key}",
                             "leaf_mix": p["leaf_mix"].tolist(),
                             "twig_mix": p["twig_mix"].tolist()})
-    total = sum(a.nbytes for a in arrays.values())
-    if total > WEB_MAX_BYTES:
-        raise ExportError(param="scene", value=f"{n} leaves ({total / 2**20:.0f} MiB of data)",
-                          allowed=f"a page of at most {WEB_MAX_BYTES // 2**20} MiB of data "
-                                  f"(fewer leaves, or export glTF)")
+    _check_page_size(n, sum(a.nbytes for a in arrays.values()))
     index: dict[str, Any] = {}
     offset = 0
     for name, a in arrays.items():

@@ -179,6 +179,8 @@ export class LeafwindWind {
     this.info = {
       leaves: h.leaves, branches: h.branches, loop: h.loop, duration: h.duration, fps: h.fps,
       size: h.size.slice(), three: THREE.REVISION, maxTextureSize: this.maxTextureSize,
+      wind: { preset: h.wind.preset, speed: h.wind.speed, direction: this.wind.direction },
+      presets: this.presets(), fadeSeconds: FADE_SECONDS,
     };
   }
 
@@ -347,7 +349,8 @@ export class LeafwindWind {
     const w = this.wind;
     let table = w.table;
     if (preset !== undefined && preset !== null && preset !== w.preset) {
-      const t = this.tables.find((x) => x.name === preset && !x.exported) ??
+      // The exported wind's own preset name gives back the exported wind itself, exactly.
+      const t = this.tables.find((x) => x.name === preset && x.exported) ??
         this.tables.find((x) => x.name === preset);
       if (!t) throw new Error(`leafwind: no wind preset ${JSON.stringify(preset)}`);
       table = t;
@@ -375,7 +378,7 @@ export class LeafwindWind {
   }
 
   /** Wind preset names the page can switch to (each with its own noise tables). */
-  presets() { return this.header.presets.map((p) => p.name); }
+  presets() { return [...new Set([this.header.wind.preset, ...this.header.presets.map((p) => p.name)])]; }
 
   /** Call `f(wind)` after every setWind (the page's controls follow it). */
   onWind(f) { this._listeners.push(f); }
