@@ -149,6 +149,16 @@ def _channel_kinds(rig: Any) -> NDArray[np.float32]:
     return kinds
 
 
+def _cycles(rig: Any) -> NDArray[np.float32]:
+    """Per channel row, its cycle (s) in float64 as two float32s (hi, lo): the page reduces
+    long times by whole cycles with it, where float32's cycle would drift 6e-8 of t."""
+    from leafwind.motion.packed import noise_channels
+
+    c = np.array([ch.cycle for ch in noise_channels(rig)], dtype=np.float64)
+    hi = c.astype(np.float32)
+    return np.stack([hi, (c - hi).astype(np.float32)], -1)
+
+
 def _with_kinds(chan: NDArray, kinds: NDArray) -> NDArray[np.float32]:
     out = np.array(chan, dtype=np.float32)
     out[:, 3] = kinds
@@ -168,13 +178,14 @@ def _preset_tables(scene: Any, exported: Any) -> list[dict[str, Any]]:
         cfg = {"preset": name, "direction": list(wind.direction), "sync": wind.sync,
                "gust_length": float(wind.correlation_length)}
         try:
-            pk = pack_rig(scene.with_(wind=cfg))
+            sp = scene.with_(wind=cfg)
+            pk = pack_rig(sp)
         except LeafwindError:  # a preset this scene cannot take is not offered
             continue
         if pk.noise.shape[0] != exported.noise.shape[0]:
             continue
         out.append({"name": name, "speed": speed, "gustiness": gust, "turbulence": turb,
-                    "noise": pk.noise, "chan": pk.chan_info,
+                    "noise": pk.noise, "chan": pk.chan_info, "cycle": _cycles(sp.rig),
                     "leaf_mix": pk.leaf_mix, "twig_mix": pk.twig_mix})
     return out
 
@@ -264,6 +275,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
         "struct_records": srec, "struct_size": size_all[st],
         "twig_index": tw.astype(np.int32), "struct_index": st.astype(np.int32),
         "noise_exported": pk.noise, "chan_exported": _with_kinds(pk.chan_info, kinds),
+        "cycle_exported": _cycles(rig),
     }
     for name, m in meshes.items():
         arrays[f"mesh_{name}_vertices"], arrays[f"mesh_{name}_indices"] = _mesh_arrays(m)
@@ -278,9 +290,11 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
         key = p["name"].replace("-", "_")
         arrays[f"noise_{key}"] = p["noise"]
         arrays[f"chan_{key}"] = _with_kinds(p["chan"], kinds)
+        arrays[f"cycle_{key}"] = p["cycle"]
         preset_rows.append({"name": p["name"], "speed": p["speed"],
                             "gustiness": p["gustiness"], "turbulence": p["turbulence"],
                             "noise": f"noise_{key}", "chan": f"chan_{key}",
+                            "cycle": f"cycle_{key}",
                             "leaf_mix": p["leaf_mix"].tolist(),
                             "twig_mix": p["twig_mix"].tolist()})
     _check_page_size(n, sum(a.nbytes for a in arrays.values()))

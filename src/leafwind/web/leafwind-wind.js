@@ -21,6 +21,8 @@ export const FORMAT_VERSION = 1;
 
 const REFERENCE_SPEED = 4.5;
 const FADE_SECONDS = 1.0;
+// u_time stays below this (s): float32 keeps it to 4e-6 s (reducedTime).
+const EPOCH_SECONDS = 32;
 
 // motion/wind.py and motion/flutter.py: how the wind scales the motion (docs/web.md).
 export const windFormulas = {
@@ -280,6 +282,7 @@ export class LeafwindWind {
     const A = this.arrays;
     const exported = { name: h.wind.preset, speed: h.wind.speed, gustiness: h.wind.gustiness,
       turbulence: h.wind.turbulence, noise: "noise_exported", chan: "chan_exported",
+      cycle: "cycle_exported",
       leaf_mix: h.wind.leaf_mix, twig_mix: h.wind.twig_mix, exported: true };
     this.tables = [exported, ...h.presets];
     this._noiseTex = new Map();  // a table's noise texture, made once
@@ -311,12 +314,15 @@ export class LeafwindWind {
     const base = this.arrays[table.chan];
     const pf = ratio(F.periodFactor(speed), F.periodFactor(table.speed));
     const gust = ratio(F.gustPeriod(speed), F.gustPeriod(table.speed));
+    const cyc = this.arrays[table.cycle];  // float64 cycles as (hi, lo) float32 pairs
     const chan = new Float32Array(base);
+    const cycles = new Float64Array(chan.length / 4);
     let same = true;
     for (let c = 0; c < chan.length / 4; c++) {
       const kind = base[4 * c + 3];  // 0 flutter (wind-free), 1 leaf / branch / sync, 2 gust
       const k = kind === 2 ? gust : kind === 1 ? pf : 1;
       chan[4 * c + 1] = base[4 * c + 1] * k;
+      cycles[c] = (cyc[2 * c] + cyc[2 * c + 1]) * k;
       if (k !== 1) same = false;
     }
     const nc = chan.length / 4;
@@ -331,6 +337,7 @@ export class LeafwindWind {
     if (loop !== null && !same) loop = (pf === gust || !h.presets.length) ? loop * pf : null;
     return {
       table, speed: v, angle, noise: this._noiseTexture(table), chan: chanTex, loop,
+      chanData: chan, cycles, epoch: 0,
       leafMix: table.leaf_mix, twigMix: table.twig_mix,
       liveLeaf: [ratio(F.strength(v), F.strength(v0)), ratio(F.strength(v), F.strength(v0)),
         Math.PI / 2, ratio(F.flutter(v), F.flutter(v0))],
@@ -383,11 +390,34 @@ export class LeafwindWind {
   /** Call `f(wind)` after every setWind (the page's controls follow it). */
   onWind(f) { this._listeners.push(f); }
 
-  /** Scene time reduced for float32: modulo the loop where the motion loops. */
+  /**
+   * Scene time for the shader's float32 `u_time`, reduced in float64: modulo the loop
+   * where the motion loops, then by an epoch of EPOCH_SECONDS whose part of every
+   * channel's cycle goes into that channel's phase (the chan texture, rewritten once an
+   * epoch), so `u_time` stays under EPOCH_SECONDS however long the page plays.
+   */
   reducedTime(t) {
     const loop = this._cur.loop;
-    if (loop && this._fade === 0) return ((t % loop) + loop) % loop;
-    return t;
+    if (loop && this._fade === 0) t = ((t % loop) + loop) % loop;
+    const epoch = Math.floor(t / EPOCH_SECONDS) * EPOCH_SECONDS;
+    for (const st of [this._cur, this._prev]) if (st) this._setEpoch(st, epoch);
+    return t - epoch;
+  }
+
+  _setEpoch(st, epoch) {
+    if (st.epoch === epoch) return;
+    const base = st.chanData;
+    const chan = new Float32Array(base);
+    for (let c = 0; c < chan.length / 4; c++) {
+      const cycle = st.cycles[c];
+      chan[4 * c + 2] = base[4 * c + 2] + (((epoch % cycle) + cycle) % cycle);
+    }
+    const gl = this.gl;
+    plainUnpack(gl);
+    gl.bindTexture(gl.TEXTURE_2D, st.chan);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, chan.length / 4, 1, gl.RGBA, gl.FLOAT, chan);
+    gl.bindTexture(gl.TEXTURE_2D, null);
+    st.epoch = epoch;
   }
 
   _setUniforms(p, t) {
