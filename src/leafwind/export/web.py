@@ -216,8 +216,8 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     from leafwind import __version__, _budget
     from leafwind.geometry import lamina_mesh, petiole_mesh
     from leafwind.motion.packed import pack_rig
+    from leafwind.render import renderer as R
     from leafwind.render import shaders as S
-    from leafwind.render.renderer import Look, scene_bounds, scene_camera, scene_ground_y
 
     rig = scene.rig
     pk = pack_rig(scene)
@@ -237,11 +237,12 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     if pk.noise.shape[1] > side:
         raise ExportError(param="scene", value=f"noise tables of {pk.noise.shape[1]} samples",
                           allowed=f"at most {side} (a noise period under {side // 8} s)")
-    look = Look()
+    look = R.Look()
+    amb_sky, amb_ground = R.sky_light(look)
     cfg = scene.config
     size = (int(cfg.output.width), int(cfg.output.height))
-    cam = scene_camera(scene, size, look)
-    bounds = scene_bounds(scene)
+    cam = R.scene_camera(scene, size, look)
+    bounds = R.scene_bounds(scene)
     layout = scene.layout
     # Live wind (pose_pass.vert's LIVE): the rest positions the gust delays are measured at,
     # and each branch's stem (its base diameter and sway share) for the onset.
@@ -323,10 +324,12 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
                    "up": [float(v) for v in cam.up], "fov": float(cam.fov),
                    "near": float(cam.near), "far": float(cam.far)},
         "bounds": bounds.tolist(), "span": float(np.linalg.norm(bounds[1] - bounds[0])),
-        "ground_y": scene_ground_y(scene, look, bounds), "ground": bool(look.ground),
-        "look": {k: [float(v) for v in getattr(look, k)] for k in
-                 ("sun_direction", "sun_color", "sky_zenith", "sky_horizon", "ground_color",
-                  "petiole_color", "bark_color")},
+        "ground_y": R.scene_ground_y(scene, look, bounds), "ground": bool(look.ground),
+        "look": {**{k: [float(v) for v in getattr(look, k)] for k in
+                    ("sun_direction", "sun_color", "sky_zenith", "sky_horizon",
+                     "ground_color", "petiole_color", "bark_color", "leaf_transmission")},
+                 "amb_sky": list(amb_sky), "amb_ground": list(amb_ground),
+                 "exposure": float(look.exposure), "fog_density": float(look.fog_density)},
         "wind": {"preset": cfg.wind.preset, "speed": float(wind.speed),
                  "direction": [float(v) for v in wind.unit_direction],
                  "gustiness": float(wind.gustiness), "turbulence": float(wind.turbulence),

@@ -152,6 +152,22 @@ def scene_ground_y(scene: Any, look: Look, bounds: NDArray | None = None) -> flo
     return float(lo[1] - look.ground_drop * 0.25 * float(np.linalg.norm(hi - lo)))
 
 
+def sky_light(look: Look) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The filmic look's ambient light: the sky's on an upward normal (``sky_light`` x
+    its cosine-weighted mean radiance) and the ground's bounce on a downward one (the
+    ground's albedo x the sun and sky light it receives). GL-free."""
+    from leafwind.render.ground import sky_irradiance
+
+    d = np.asarray(look.sun_direction, dtype=np.float64)
+    d /= np.linalg.norm(d)
+    sky = look.sky_light * sky_irradiance(
+        sun_direction=d, sun_color=look.sun_color, zenith=look.sky_zenith,
+        horizon=look.sky_horizon, ground_color=look.ground_color)
+    bounce = np.asarray(look.ground_color) * (
+        sky + np.asarray(look.sun_color) * max(float(d[1]), 0.0))
+    return tuple(map(float, sky)), tuple(map(float, bounce))
+
+
 def scene_camera(scene: Any, size: tuple[int, int], look: Look | None = None) -> Camera:
     """The camera a render of ``scene`` at ``size`` uses by default: the scene's
     ``[camera]``, or one framed on its bounds for that aspect (GL-free; the web export
@@ -817,24 +833,12 @@ class Renderer:
 
     @property
     def _sky_light(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """The filmic look's ambient light: the sky's on an upward normal (``sky_light`` x
-        its cosine-weighted mean radiance) and the ground's bounce on a downward one (the
-        ground's albedo x the sun and sky light it receives)."""
-        from leafwind.render.ground import sky_irradiance
-
         look = self.look
         key = (look.sun_direction, look.sun_color, look.sky_zenith, look.sky_horizon,
                look.ground_color, look.sky_light)
         if getattr(self, "_sky_light_key", None) != key:
-            d = np.asarray(look.sun_direction, dtype=np.float64)
-            d /= np.linalg.norm(d)
-            sky = look.sky_light * sky_irradiance(
-                sun_direction=d, sun_color=look.sun_color, zenith=look.sky_zenith,
-                horizon=look.sky_horizon, ground_color=look.ground_color)
-            bounce = np.asarray(look.ground_color) * (
-                sky + np.asarray(look.sun_color) * max(float(d[1]), 0.0))
             self._sky_light_key = key
-            self._sky_light_val = (tuple(map(float, sky)), tuple(map(float, bounce)))
+            self._sky_light_val = sky_light(look)
         return self._sky_light_val
 
     def _bind(self) -> None:

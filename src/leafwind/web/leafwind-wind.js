@@ -332,9 +332,9 @@ export class LeafwindWind {
     const dir = [Math.cos(angle), 0, Math.sin(angle)];
     const dir0 = [Math.cos(this._wind0.angle), 0, Math.sin(this._wind0.angle)];
     const vd = Math.max(v, 0.05);
-    // Loop: the table's channels divide the scene's loop; scaled alike, they divide it x k.
-    let loop = h.loop;
-    if (loop !== null && !same) loop = (pf === gust || !h.presets.length) ? loop * pf : null;
+    // The table's channels divide the scene's loop (the presets are built with it); once
+    // rescaled (flutter channels are not) they need not: then the epochs alone reduce t.
+    const loop = same ? h.loop : null;
     return {
       table, speed: v, angle, noise: this._noiseTexture(table), chan: chanTex, loop,
       chanData: chan, cycles, epoch: 0,
@@ -581,8 +581,7 @@ export class LeafwindWind {
       u_sky_zenith: { value: new THREE.Vector3(...look.sky_zenith) },
       u_sky_horizon: { value: new THREE.Vector3(...look.sky_horizon) },
       u_ground_color: { value: new THREE.Vector3(...look.ground_color) },
-      u_silhouette: { value: 0 },
-      u_fog: { value: new THREE.Vector2(6 * h.span, 48 * h.span) },
+      u_silhouette: { value: 0 }, ...lookUniforms(look),
     });
     this._materials = [];
     const material = (vs, fs, uniforms) => {
@@ -699,6 +698,8 @@ void main() {
   gl_Position = projectionMatrix * viewMatrix * w;
 }`;
 
+// The native filmic look's light (render/glsl/light.glsl), without shadows: sky radiance,
+// hemispherical ambient, aerial perspective, ACES tone mapping and the sRGB encoding.
 const LIGHT = `
 layout(location = 0) out highp vec4 f_color;
 uniform vec3 u_sun_dir;
@@ -706,22 +707,41 @@ uniform vec3 u_sun_color;
 uniform vec3 u_sky_zenith;
 uniform vec3 u_sky_horizon;
 uniform vec3 u_ground_color;
+uniform vec3 u_amb_sky;
+uniform vec3 u_amb_ground;
+uniform float u_exposure;
+uniform float u_fog_density;
 uniform int u_silhouette;
-uniform vec2 u_fog;
-vec3 to_srgb(vec3 c) {
-  c = c / (1.0 + 0.15 * c);
-  return pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2));
+vec3 sky_radiance(vec3 dir) {
+  float h = max(dir.y, 0.0);
+  float air = (1.0 - h) * (1.0 - h) * (1.0 - h);
+  vec3 c = mix(u_sky_zenith, u_sky_horizon, air);
+  float mu = dot(dir, u_sun_dir);
+  c *= 0.85 + 0.15 * mu * mu;
+  const float g = 0.76;
+  float q = 1.0 + g * g - 2.0 * g * mu;
+  float hg = (1.0 - g * g) / (12.566371 * q * sqrt(q));
+  c += u_sun_color * hg * (0.10 + 0.12 * air);
+  return c;
 }
-vec3 sky(vec3 d) {
-  float h = clamp(d.y, 0.0, 1.0);
-  vec3 c = mix(u_sky_horizon, u_sky_zenith, pow(h, 0.6));
-  float s = max(dot(d, normalize(u_sun_dir)), 0.0);
-  return c + u_sun_color * (0.25 * pow(s, 12.0) + 2.0 * pow(s, 900.0));
+vec3 sky(vec3 dir) {
+  float mu = dot(dir, u_sun_dir);
+  float cs = cos(radians(0.6));
+  float disc = smoothstep(cs - (1.0 - cs) * 0.25, cs + (1.0 - cs) * 0.25, mu);
+  return sky_radiance(dir) + u_sun_color * 40.0 * disc;
+}
+vec3 to_srgb(vec3 c) {
+  vec3 x = c * u_exposure;
+  x = clamp(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0);
+  return mix(12.92 * x, 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), x));
 }
 vec3 fog(vec3 c, vec3 world) {
-  float f = smoothstep(u_fog.x, u_fog.y, length(world - cameraPosition));
-  return mix(c, u_sky_horizon, f);
+  vec3 d = world - cameraPosition;
+  vec3 flat_dir = normalize(vec3(d.x, 0.0, d.z) + vec3(0.0, 1e-6, 0.0));
+  float T = exp(-u_fog_density * length(d));
+  return c * T + sky_radiance(flat_dir) * (1.0 - T);
 }
+vec3 ambient(vec3 n) { return mix(u_amb_ground, u_amb_sky, 0.5 + 0.5 * n.y); }
 `;
 
 const LIT_FRAGMENT = `${LIGHT}
@@ -733,6 +753,7 @@ uniform sampler2D u_tex_lower;
 uniform int u_two_sided;
 uniform int u_part;   // 0 lamina, 1 petiole, 2 bark
 uniform vec3 u_color;
+uniform vec3 u_leaf_trans;
 void main() {
   vec3 n = normalize(v_normal);
   vec3 v = normalize(cameraPosition - v_world);
@@ -751,13 +772,28 @@ void main() {
     f_color = u_part == 2 ? vec4(0.0, 0.0, 0.0, 1.0) : vec4(1.0);
     return;
   }
-  float ndl = max(dot(n, L), 0.0);
-  vec3 amb = mix(u_ground_color * 2.0, mix(u_sky_horizon, u_sky_zenith, 0.5), 0.5 + 0.5 * n.y) * 0.55;
+  float ndl = dot(n, L);
   vec3 h = normalize(L + v);
-  float spec = (u_part == 0 ? 0.2 : 0.05) * pow(max(dot(n, h), 0.0), 40.0) * step(0.0, dot(n, L));
-  vec3 col = albedo * amb + u_sun_color * (albedo * ndl + albedo * vec3(1.2, 1.5, 0.5) * 0.5 * trans + spec);
+  vec3 col;
+  if (u_part == 0) {
+    float spec = (gl_FrontFacing ? 0.22 : 0.04) * pow(max(dot(n, h), 0.0), gl_FrontFacing ? 48.0 : 12.0)
+                 * step(0.0, ndl);
+    col = albedo * ambient(n) + u_sun_color * (albedo * max(ndl, 0.0) + albedo * u_leaf_trans * trans + spec);
+  } else {
+    float spec = 0.06 * pow(max(dot(n, h), 0.0), 24.0) * step(0.0, ndl);
+    col = albedo * ambient(n) + u_sun_color * (albedo * max(ndl, 0.0) + spec);
+  }
   f_color = vec4(to_srgb(fog(col, v_world)), 1.0);
 }`;
+
+function lookUniforms(look) {
+  return {
+    u_amb_sky: { value: new THREE.Vector3(...look.amb_sky) },
+    u_amb_ground: { value: new THREE.Vector3(...look.amb_ground) },
+    u_exposure: { value: look.exposure }, u_fog_density: { value: look.fog_density },
+    u_leaf_trans: { value: new THREE.Vector3(...look.leaf_transmission) },
+  };
+}
 
 /** A full-screen sky gradient and ray-cast ground plane (three.js Mesh, drawn first). */
 export function skyAndGround(header) {
@@ -770,7 +806,7 @@ export function skyAndGround(header) {
       u_sky_zenith: { value: new THREE.Vector3(...look.sky_zenith) },
       u_sky_horizon: { value: new THREE.Vector3(...look.sky_horizon) },
       u_ground_color: { value: new THREE.Vector3(...look.ground_color) },
-      u_silhouette: { value: 0 }, u_fog: { value: new THREE.Vector2(6 * header.span, 48 * header.span) },
+      u_silhouette: { value: 0 }, ...lookUniforms(look),
       u_inv_viewproj: { value: new THREE.Matrix4() },
       u_ground_y: { value: header.ground_y }, u_ground_on: { value: header.ground ? 1 : 0 },
       u_span: { value: header.span },
@@ -798,12 +834,15 @@ void main() {
   if (u_ground_on != 0 && d.y < 0.0 && p0.y > u_ground_y) {
     float t = (u_ground_y - p0.y) / d.y;
     vec3 w = p0 + t * d;
-    vec2 g = w.xz / (0.35 * u_span);
-    float m = 0.8 + 0.25 * vnoise(g) + 0.12 * vnoise(g * 4.7);
-    vec3 albedo = u_ground_color * m * mix(vec3(1.0), vec3(1.25, 1.0, 0.7), vnoise(g * 0.37 + 7.0));
-    vec3 amb = mix(u_sky_zenith, u_sky_horizon, 0.5) * 0.75;
-    col = albedo * (amb + u_sun_color * max(normalize(u_sun_dir).y, 0.0));
-    col = fog(col, w);
+    // Grass and soil: value noise at a few scales (metres), lush and dry patches.
+    float n1 = vnoise(w.xz / 1.3), n2 = vnoise(w.xz / 13.0 + 3.1), n3 = vnoise(w.xz / 90.0 + 7.0);
+    vec3 lush = u_ground_color * vec3(0.85, 1.00, 0.80);
+    vec3 dry = u_ground_color * vec3(1.40, 1.15, 0.85);
+    vec3 albedo = mix(lush, dry, smoothstep(0.40, 0.75, 0.55 * n2 + 0.45 * n3));
+    albedo *= (0.70 + 0.60 * n1) * (0.80 + 0.40 * n2);
+    col = albedo * (u_amb_sky + u_sun_color * max(u_sun_dir.y, 0.0));
+    float hf = max(p0.y - u_ground_y, 1.6);
+    col = fog(col, cameraPosition + d * (hf / -d.y));
   } else {
     col = sky(d);
   }
