@@ -569,6 +569,7 @@ export class LeafwindWind {
     const tex = (img) => {
       const t = new THREE.Texture(img);
       t.colorSpace = THREE.NoColorSpace;  // the shader linearises, as the native one does
+      t.flipY = false;  // row 0 at v = 0, as the native renderer uploads it
       t.generateMipmaps = true;
       t.minFilter = THREE.LinearMipmapLinearFilter;
       t.anisotropy = 4;
