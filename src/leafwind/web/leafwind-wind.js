@@ -278,8 +278,6 @@ export class LeafwindWind {
   // ------------------------------------------------------------ the wind
   _setupWind() {
     const h = this.header;
-    const gl = this.gl;
-    const A = this.arrays;
     const exported = { name: h.wind.preset, speed: h.wind.speed, gustiness: h.wind.gustiness,
       turbulence: h.wind.turbulence, noise: "noise_exported", chan: "chan_exported",
       cycle: "cycle_exported",
@@ -295,7 +293,6 @@ export class LeafwindWind {
     this._fade = 0;
     this._fadeStart = null;
     this._listeners = [];
-    void gl; void A;
   }
 
   _noiseTexture(table) {
@@ -355,7 +352,7 @@ export class LeafwindWind {
   setWind({ preset, speed, direction } = {}) {
     const w = this.wind;
     let table = w.table;
-    if (preset !== undefined && preset !== null && preset !== w.preset) {
+    if (preset !== undefined && preset !== null) {  // a preset again: its own speed again
       // The exported wind's own preset name gives back the exported wind itself, exactly.
       const t = this.tables.find((x) => x.name === preset && x.exported) ??
         this.tables.find((x) => x.name === preset);
