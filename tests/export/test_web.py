@@ -172,6 +172,7 @@ def test_three_licence_is_shipped():
     (["-o", "OUT/x.html", "--format", "bogus"], "--format"),
     (["-o", "OUT/x.glb", "--format", "web"], "--output"),
     (["-o", "OUT/site", "--format", "html"], "--output"),
+    (["-o", "OUT/x.html", "--tolerance", "1e-3"], "--tolerance"),
 ])
 def test_cli_bad_input(tmp_path, capsys, args, param):
     args = [a.replace("OUT", str(tmp_path)) for a in args]

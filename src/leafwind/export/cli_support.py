@@ -51,6 +51,12 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     from leafwind.scene import load_scene
 
     if fmt is not None or Path(output).suffix.lower() in (".html", ".htm"):
+        if tolerance is not None:
+            from leafwind.errors import ExportError
+
+            raise ExportError(param="tolerance", value=tolerance,
+                              allowed="unset for a web page (it bakes no keys: the wind is "
+                                      "evaluated live)")
         return _run_web(scene_file=scene_file, output=output, duration=duration, fps=fps,
                         seed=seed, loop=loop, texture_size=texture_size, fmt=fmt)
     save = exporter(output)
