@@ -174,6 +174,7 @@ export class LeafwindWind {
     const h = this.header;
     this.maxTextureSize = gl.getParameter(gl.MAX_TEXTURE_SIZE);
     this.time = 0;
+    this._wantsPose = true;
     this._silhouette = false;
     this._setupPasses();
     this._setupWind();
@@ -378,8 +379,15 @@ export class LeafwindWind {
     this._cur = next;
     this._fade = 1;
     this._fadeStart = null;
+    this._wantsPose = true;
     for (const f of this._listeners) f(this.wind);
   }
+
+  /** Whether a wind change is still cross-fading (each frame then changes the poses). */
+  get fading() { return this._fade > 0; }
+
+  /** Whether the pose buffers hold scene time `t` for the current wind (a fade over). */
+  posedAt(t) { return !this._wantsPose && this._fade === 0 && this.time === t; }
 
   /** Wind preset names the page can switch to (each with its own noise tables). */
   presets() { return [...new Set([this.header.wind.preset, ...this.header.presets.map((p) => p.name)])]; }
@@ -484,6 +492,7 @@ export class LeafwindWind {
       if (this._fade === 0 && this._prev) { gl.deleteTexture(this._prev.chan); this._prev = null; }
     }
     this.time = t;
+    this._wantsPose = false;
     this._t32 = this.reducedTime(t);
     gl.enable(gl.RASTERIZER_DISCARD);
     if (h.structural) this._run("struct", h.structural);
