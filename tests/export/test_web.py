@@ -203,3 +203,17 @@ def test_too_many_leaves_for_webgl_textures(monkeypatch):
     with pytest.raises(ExportError) as e:
         W.web_payload(Scene.default(), presets=False)
     assert e.value.param == "scene" and "leaves" in str(e.value.value)
+
+
+def test_shader_bounds_match_the_export():
+    """The exporter's limits are the shader's own constants."""
+    text = S.glsl_file("pose_pass.vert")
+    assert f"#define STRUCT_TEXELS {W.STRUCT_TEXELS}" in text
+    assert f"#define STRUCT_MAX_DEPTH {W.STRUCT_MAX_DEPTH}" in text
+
+
+def test_too_deep_a_chain(monkeypatch):
+    monkeypatch.setattr(W, "STRUCT_MAX_DEPTH", 2)
+    with pytest.raises(ExportError) as e:
+        W.web_payload(Scene.default(), presets=False)
+    assert e.value.param == "scene" and "chain" in str(e.value.value)

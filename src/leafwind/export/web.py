@@ -48,8 +48,10 @@ WEB_FORMATS = ("html", "web")
 #: The data file's format tag and version (docs/web.md).
 DATA_FORMAT = "leafwind-web"
 DATA_VERSION = 1
-#: Texels a structural branch's record spans (pose_pass.vert's STRUCT_TEXELS).
+#: Texels a structural branch's record spans, and the longest chain of structural
+#: branches the pass walks (pose_pass.vert's STRUCT_TEXELS, STRUCT_MAX_DEPTH).
 STRUCT_TEXELS = 8
+STRUCT_MAX_DEPTH = 256
 #: The page's runtime module, its page template and three.js: package data.
 _WEB_PACKAGE = "leafwind.web"
 
@@ -257,6 +259,13 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     size_all[:, :3] = pk.branch_size[:, :3]
     tw, st = pk.twig_index, pk.struct_index
     srec = pk.struct_records()
+    depth = np.zeros(st.size, np.int64)
+    for b, parent in enumerate(np.rint(srec[:, 5, 2]).astype(np.int64)):
+        depth[b] = 0 if parent < 0 else depth[parent] + 1
+    if st.size and depth.max() >= STRUCT_MAX_DEPTH:
+        raise ExportError(param="scene", value=f"a chain of {int(depth.max()) + 1} branches",
+                          allowed=f"at most {STRUCT_MAX_DEPTH} from a branch to its root "
+                                  "(the structural pass's walk)")
     srec[:, 6] = stem_info[st]
     srec[:, 7] = stem_pos[st]
     spec = scene.leaf_spec
