@@ -31,7 +31,9 @@ def exporter(output: Path, name: str = "output") -> Callable[..., list[Path]]:
         require_usd()
         return save_usd
     shown = ", ".join((*GLTF_SUFFIXES, *USD_SUFFIXES)[:-1]) + " or " + USD_SUFFIXES[-1]
-    raise ExportError(param=name, value=str(output), allowed=f"a {shown} file")
+    raise ExportError(param=name, value=str(output), allowed=f"a {shown} file",
+                      hint="or a .html file, or a folder with --format web, for the live "
+                           "web page")
 
 
 def run_export(*, scene_file: Path | None, output: Path, duration: float | None,

@@ -322,6 +322,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     loop = float(cfg.duration) if cfg.loop else None
     header: dict[str, Any] = {
         "format": DATA_FORMAT, "version": DATA_VERSION, "leafwind": __version__,
+        "title": Path(scene.source).stem if getattr(scene, "source", None) else "default scene",
         "three": THREE_VERSION,
         "leaves": n, "branches": nb, "twigs": int(tw.size), "structural": int(st.size),
         "loop": loop, "duration": float(cfg.duration), "fps": float(cfg.fps),
@@ -372,8 +373,10 @@ def _js_string(text: str) -> str:
 def _page(payload: WebPayload, *, inline: bool) -> str:
     """The page: ``inline`` embeds three.js, the module and the data (one file), else it
     imports ``./three/...`` and ``./leafwind-wind.js`` and fetches ``leafwind-scene.json``."""
+    import html
+
     template = _resource("page.html").read_text("utf-8")
-    title = "leafwind"
+    title = html.escape(f"leafwind: {payload.header['title']}")
     if inline:
         three = _three_sources()
         # Blob URLs have no base to resolve "./three.core.js" against: the page's import
