@@ -9,6 +9,8 @@ from __future__ import annotations
 import base64
 import json
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -217,3 +219,36 @@ def test_too_deep_a_chain(monkeypatch):
     with pytest.raises(ExportError) as e:
         W.web_payload(Scene.default(), presets=False)
     assert e.value.param == "scene" and "chain" in str(e.value.value)
+
+
+@pytest.mark.skipif(shutil.which("node") is None or not (NPM_THREE / "package.json").exists(),
+                    reason="node and tools/node_modules/three are needed (make test has them)")
+def test_js_wind_formulas_are_pythons(tmp_path):
+    """The page's live wind (leafwind-wind.js ``windFormulas``, run by node) computes what
+    motion/wind.py and motion/flutter.py compute, at every speed of the presets' range."""
+    from leafwind.motion.flutter import flutter_factor, reconfiguration
+    from leafwind.motion.wind import Wind
+
+    src = (ROOT / "src" / "leafwind" / "web" / "leafwind-wind.js").read_text()
+    three = (NPM_THREE / "build" / "three.module.js").as_uri()
+    mod = tmp_path / "lw.mjs"
+    mod.write_text(src.replace('from "three"', f'from "{three}"'))
+    speeds = [0.0, 0.2, 1.0, 2.5, 4.5, 7.0, 9.5, 12.5, 19.0, 40.0, 100.0]
+    run = tmp_path / "run.mjs"
+    run.write_text(f"const m = await import({json.dumps(mod.as_uri())});\n"
+                   f"const v = {json.dumps(speeds)};\n"
+                   "const F = m.windFormulas;\n"
+                   "console.log(JSON.stringify(Object.fromEntries("
+                   "Object.keys(F).map((k) => [k, v.map(F[k])]))));\n")
+    r = subprocess.run(["node", str(run)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    js = json.loads(r.stdout)
+    winds = [Wind(speed=v) for v in speeds]
+    np.testing.assert_allclose(js["strength"], [w.strength for w in winds], rtol=1e-12)
+    np.testing.assert_allclose(js["periodFactor"], [w.period_factor for w in winds],
+                               rtol=1e-12)
+    np.testing.assert_allclose(js["gustPeriod"], [w.gust_spec(0).period for w in winds],
+                               rtol=1e-12)
+    np.testing.assert_allclose(js["flutter"], [flutter_factor(v) for v in speeds], rtol=1e-12)
+    np.testing.assert_allclose(js["reconfiguration"], [reconfiguration(v) for v in speeds],
+                               rtol=1e-12)
