@@ -212,6 +212,12 @@ def test_shader_bounds_match_the_export():
     text = S.glsl_file("pose_pass.vert")
     assert f"#define STRUCT_TEXELS {W.STRUCT_TEXELS}" in text
     assert f"#define STRUCT_MAX_DEPTH {W.STRUCT_MAX_DEPTH}" in text
+    # The live onset's power law is motion/wind.py's (onset_speed).
+    from leafwind.motion import wind
+
+    m = re.search(r"4\.5 \* pow\(max\(d, 1e-6\) / 0\.004, ([0-9.]+)\)", S.glsl_file("sway.glsl"))
+    assert m and float(m.group(1)) == pytest.approx(wind._ONSET_EXPONENT, rel=1e-7)
+    assert wind._ONSET_TWIG == (0.004, 4.5)
 
 
 def test_too_deep_a_chain(monkeypatch):

@@ -46,9 +46,10 @@ mat4 struct_pose(float index) {
 uniform vec4 u_live_branch;  // f(v)/f(v0), v, v0, (v0/v) the gust delays' scale
 uniform vec3 u_live_dir;     // (new - exported) wind direction over v, per metre
 
-// onset_factor(v, d): how much of its sway a stem of base diameter d shows.
+// onset_factor(v, d): how much of its sway a stem of base diameter d shows (onset_speed:
+// 4.5 m/s at 4 mm, 15.5 m/s at 18 cm, a power law between).
 float live_onset(float v, float d) {
-    float von = 4.5 * pow(max(d, 1e-6) / 0.004, 0.325);
+    float von = 4.5 * pow(max(d, 1e-6) / 0.004, 0.32489422);
     return min(1.0, (v / von) * (v / von));
 }
 
