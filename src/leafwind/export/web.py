@@ -21,7 +21,6 @@ from __future__ import annotations
 import base64
 import io
 import json
-import math
 import os
 import shutil
 from dataclasses import dataclass
@@ -167,10 +166,11 @@ def _with_kinds(chan: NDArray, kinds: NDArray) -> NDArray[np.float32]:
     return out
 
 
-def _preset_tables(scene: Any, exported: Any) -> list[dict[str, Any]]:
+def _preset_tables(scene: Any, exported: Any, side: int) -> list[dict[str, Any]]:
     """Per wind preset, the noise tables and mixes of the scene in that preset's wind (same
     seed, direction, sync and gust lattice): the page's menu cross-fades to them. A preset
-    whose channel layout differs from the exported one's is left out."""
+    whose channel layout differs from the exported one's, or whose tables are wider than a
+    WebGL2 texture (``side``), is left out."""
     from leafwind.motion.packed import pack_rig
     from leafwind.motion.wind import PRESETS
 
@@ -184,7 +184,7 @@ def _preset_tables(scene: Any, exported: Any) -> list[dict[str, Any]]:
             pk = pack_rig(sp)
         except LeafwindError:  # a preset this scene cannot take is not offered
             continue
-        if pk.noise.shape[0] != exported.noise.shape[0]:
+        if pk.noise.shape[0] != exported.noise.shape[0] or pk.noise.shape[1] > side:
             continue
         out.append({"name": name, "speed": speed, "gustiness": gust, "turbulence": turb,
                     "noise": pk.noise, "chan": pk.chan_info, "cycle": _cycles(sp.rig),
@@ -230,8 +230,8 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     for what, count, per in (("leaves", n, side // stride), ("leaf-bearing branches",
                              pk.twig_index.size, side // 4),
                              ("structural branches", pk.struct_index.size,
-                              side // STRUCT_TEXELS), ("noise channels",
-                                                       pk.noise.shape[0], side)):
+                              side // STRUCT_TEXELS),
+                             ("noise channels", pk.noise.shape[0], 1)):  # a row: (C, 1)
         if count > per * side:
             raise ExportError(param="scene", value=f"{count} {what}",
                               allowed=f"at most {per * side} for a WebGL2 page's "
@@ -296,7 +296,7 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
                      + presets * len(PRESETS) * (pk.noise.nbytes + pk.chan_info.nbytes))
     wind = scene.wind
     preset_rows = []
-    for p in (_preset_tables(scene, pk) if presets else []):
+    for p in (_preset_tables(scene, pk, side) if presets else []):
         key = p["name"].replace("-", "_")
         arrays[f"noise_{key}"] = p["noise"]
         arrays[f"chan_{key}"] = _with_kinds(p["chan"], kinds)
@@ -354,9 +354,6 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
                      "lower": None if lower is None else _png_data_url(lower)},
         "arrays": index,
     }
-    if not math.isfinite(header["span"]):
-        raise ExportError(param="scene", value="non-finite bounds", allowed="a finite scene")
-    del rig
     return WebPayload(header, arrays)
 
 
