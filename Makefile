@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench reproduce clean check-threejs check-blender xvfb glslang
+.PHONY: demo test test-slow lint bench reproduce clean check-threejs check-blender xvfb glslang chromium
 
 # The Khronos glTF validator (npm, pinned in tools/package-lock.json) for the export tests.
 NODE_STAMP := tools/node_modules/.installed
@@ -45,7 +45,18 @@ glslang:
 		echo "note: could not install glslang-tools; the GLSL validator checks will be skipped"; \
 	fi
 
-test: lint $(NODE_STAMP) xvfb glslang
+# Debian's headless Chromium (chromium-headless-shell, else chromium) for the web page's tests
+# (tests/web/: SwiftShader WebGL2, no GPU); never fatal (without it those tests skip and say
+# why).
+chromium:
+	@if ! command -v chromium-headless-shell >/dev/null 2>&1 && ! command -v chromium >/dev/null 2>&1; then \
+		apt-get install -y -q chromium-headless-shell >/dev/null 2>&1 || \
+		{ apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium-headless-shell >/dev/null 2>&1; } || \
+		apt-get install -y -q chromium >/dev/null 2>&1 || \
+		echo "note: could not install chromium-headless-shell or chromium; the web page tests will be skipped"; \
+	fi
+
+test: lint $(NODE_STAMP) xvfb glslang chromium
 	$(BIN)/python -m pytest
 
 # three.js's GLTFLoader in headless Chromium (apt-get install chromium-headless-shell):

@@ -904,6 +904,48 @@ class Renderer:
         if self.samples:
             ctx.copy_framebuffer(self._resolve, self._fbo)
 
+    def silhouette(self, t: float) -> NDArray[np.bool_]:
+        """Which pixels a leaf covers in the frame at ``t``: ``(H, W)`` bool, row 0 at the
+        top.
+
+        The frame's camera, motion, levels of detail and draws (laminae with their bend
+        and alpha test, petioles; bark occludes but is not a leaf), into a target without
+        multisampling, unlit: no sky, fog or tone mapping. The web page's
+        ``setSilhouette(true)`` draws the same mask, so the two can be compared pixel
+        by pixel (intersection over union).
+        """
+        ctx = self.ctx
+        mgl = self._mgl()
+        w, h = self.size
+        color = ctx.renderbuffer((w, h), 4)
+        depth = ctx.depth_renderbuffer((w, h))
+        fbo = ctx.framebuffer([color], depth)
+        try:
+            self._update(float(t))
+            ctx.enable(mgl.DEPTH_TEST)
+            ctx.disable(mgl.CULL_FACE)
+            self._bind()
+            if self.motion == "gpu":
+                self._pose_pass(float(t))
+            fbo.use()
+            ctx.viewport = (0, 0, w, h)
+            fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            vp = self.camera.projection(w / h) @ self.camera.view()
+            self._bind()
+            progs = {prog for _, _, prog, _, tag in self._vaos if tag == "main"}
+            for prog in progs:
+                _u(prog, "u_silhouette", 1)
+            try:
+                self._draw("main", vp, self._light_vp())
+            finally:
+                for prog in progs:
+                    _u(prog, "u_silhouette", 0)
+            data = fbo.read(components=1, alignment=1)
+        finally:
+            for obj in (fbo, color, depth):
+                obj.release()
+        return (np.frombuffer(data, np.uint8).reshape(h, w) > 127)[::-1].copy()
+
     @property
     def ground_y(self) -> float:
         """The ground plane's height: the layout's ground (trees stand at y = 0), else

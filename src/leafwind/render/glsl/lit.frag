@@ -7,12 +7,22 @@ uniform sampler2D u_tex_lower;  // lower (abaxial) side, when u_two_sided
 uniform int u_two_sided;
 uniform int u_part;
 uniform vec3 u_color;
+uniform int u_silhouette;       // 1: leaf pixels white, the rest black (Renderer.silhouette)
 #ifndef CLASSIC
 uniform vec3 u_leaf_trans;      // sunlight through the lamina, x albedo
 #endif
 out vec4 f_color;
 
 void main() {
+    if (u_silhouette != 0) {  // the lit path's coverage (its alpha test), unlit, no fog
+        if (u_part == 0) {
+            vec4 a = (gl_FrontFacing || u_two_sided == 0) ? texture(u_tex, v_uv)
+                                                          : texture(u_tex_lower, v_uv);
+            if (a.a < 0.5) discard;
+        }
+        f_color = vec4(vec3(u_part == 2 ? 0.0 : 1.0), 1.0);
+        return;
+    }
     vec3 n = normalize(v_normal);
     vec3 v = normalize(u_eye - v_world);
     vec3 L = u_sun_dir;
