@@ -118,15 +118,17 @@ class Chromium:
                 [exe, *FLAGS, f"--user-data-dir={self._profile}", "about:blank"],
                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self._stderr,
                 preexec_fn=child_fds, pass_fds=(3, 4), start_new_session=True)
-        except BaseException:
+        except BaseException as exc:
             for fd in (to_child, from_child, self._out, self._in):
                 os.close(fd)
+            self._out = self._in = None
             shutil.rmtree(self._profile, ignore_errors=True)
+            if isinstance(exc, OSError):
+                raise ChromiumError(f"could not start {exe}: {exc.strerror}") from None
             raise
-        finally:
-            with contextlib.suppress(OSError):
-                os.close(to_child)
-                os.close(from_child)
+        else:
+            os.close(to_child)
+            os.close(from_child)
         atexit.register(self.close)
         self._reader = threading.Thread(target=self._read_loop, name="chromium-cdp",
                                         daemon=True)
@@ -307,8 +309,8 @@ class Chromium:
           const poll = () => {{ let v; try {{ v = ({expression}); }} catch (e) {{ v = null; }}
             if (v) ok(v); else if (performance.now() > end) no(new Error("timeout"));
             else setTimeout(poll, 10); }}; poll(); }})"""
-        try:
-            return self.evaluate(js, timeout=wait)
+        try:  # the page's own deadline first: the reply's is later
+            return self.evaluate(js, timeout=wait + 10.0)
         except PageError as exc:
             if "timeout" in str(exc):
                 raise ChromiumError(f"{expression!r} not true within {wait:g} s") from None
