@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 SUITES = ["bench_noise", "bench_poses", "bench_render", "bench_field", "bench_export",
-          "bench_usd", "bench_viewer", "bench_batch"]
+          "bench_usd", "bench_viewer", "bench_batch", "bench_web"]
 
 
 def main() -> None:
