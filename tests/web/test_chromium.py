@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 import pytest
-from _webpage import check_parity, load, reference
+from _webpage import canvas_mask, check_parity, iou, load, reference, write_masks
 
 from leafwind._chromium import Chromium, ChromiumError, PageError
 
@@ -99,3 +99,30 @@ def test_parity_check_passes_the_poses_and_catches_a_wrong_page(browser, tmp_pat
         else:
             with pytest.raises(AssertionError, match="laminaMatrices"):
                 check_parity(browser, scene, times)
+
+
+def test_canvas_mask_reads_a_drawn_mask_right_way_up(browser, tmp_path):
+    """The silhouette check's readback: a WebGL2 canvas showing a known mask (row 0 at
+    the top: a corner marked) comes back as that mask, pure black and white."""
+    h, w = 36, 64
+    mask = np.zeros((h, w), bool)
+    mask[2:10, 3:20] = True   # top left
+    mask[20:30, 40:60] = True
+    rows = json.dumps(np.argwhere(mask).tolist())
+    page = tmp_path / "mask.html"
+    page.write_text(f"""<!doctype html><body style="margin:0"><canvas width="{w}"
+height="{h}"></canvas><script>
+const gl = document.querySelector("canvas").getContext("webgl2", {{antialias: false}});
+window.leafwind = {{ setTime() {{
+  gl.enable(gl.SCISSOR_TEST); gl.clearColor(0, 0, 0, 1); gl.scissor(0, 0, {w}, {h});
+  gl.clear(gl.COLOR_BUFFER_BIT); gl.clearColor(1, 1, 1, 1);
+  for (const [y, x] of {rows}) {{ gl.scissor(x, {h} - 1 - y, 1, 1);
+    gl.clear(gl.COLOR_BUFFER_BIT); }} }} }};
+</script>""")
+    browser.open(page, size=(w, h))
+    got, impure = canvas_mask(browser, "leafwind.setTime(2)")
+    assert impure == 0.0
+    assert np.array_equal(got, mask)
+    assert iou(got, mask) == 1.0 and iou(got, np.roll(mask, 3, axis=0)) < 0.8
+    write_masks(tmp_path / "m.png", got, np.roll(mask, 3, axis=0))
+    assert (tmp_path / "m.png").stat().st_size > 100
