@@ -47,7 +47,7 @@ def load(name: str, folder: Path) -> Scene:
     return Scene.default() if path is None else load_scene(path)
 
 
-def export(scene: Path | None, out: Path, *extra: str) -> Path:
+def export_cli(scene: Path | None, out: Path, *extra: str) -> Path:
     """``leafwind export [SCENE] -o OUT [EXTRA]`` (the CLI, as a user runs it)."""
     args = [sys.executable, "-m", "leafwind", "export", *([str(scene)] if scene else []),
             "-o", str(out), *extra]
@@ -58,14 +58,31 @@ def export(scene: Path | None, out: Path, *extra: str) -> Path:
     return out
 
 
+def export(scene: Scene, out: Path) -> Path:
+    """The page of ``scene`` as one ``.html`` file, in this process (what ``leafwind
+    export -o OUT.html`` writes, without a second interpreter's start-up)."""
+    from leafwind.export.web import save_web
+
+    save_web(out, scene)
+    return out
+
+
 @functools.cache
 def web_export_missing() -> str | None:
     """Why this checkout cannot export the web page (None: it can)."""
+    import importlib.util
+
+    if importlib.util.find_spec("leafwind.export.web") is None:
+        return "no leafwind.export.web (the web page export) in this checkout"
+    return None
+
+
+@functools.cache
+def web_cli_missing() -> str | None:
+    """Why ``leafwind export --format web`` is not there (None: it is)."""
     r = subprocess.run([sys.executable, "-m", "leafwind", "export", "--help"],
                        capture_output=True, text=True, timeout=120)
-    if "web" not in r.stdout:
-        return "leafwind export has no --format web / .html page in this checkout"
-    return None
+    return None if "web" in r.stdout else "leafwind export has no --format web here"
 
 
 # ----------------------------------------------------------------------- reference
@@ -74,7 +91,7 @@ def reference(scene: Scene, t: float) -> dict[str, np.ndarray]:
     give, ``(N, 4, 4)`` float64 row-major: the poses file's ``world`` (no leaf scale),
     the petiole's draw matrix (the unit-scale petiole mesh to world, as the native
     renderer builds it) and ``branch_world``."""
-    p = scene.poses(np.array([float(t)]))
+    p = scene.poses(np.array([float(t)]), jit=False)  # the numpy reference: no compile
     s = np.asarray(scene.leaf_scale, dtype=np.float64) * np.ones(scene.n_leaves)
     sm = np.zeros((len(s), 4, 4))
     sm[:, 0, 0] = sm[:, 1, 1] = sm[:, 2, 2] = s

@@ -1,10 +1,11 @@
 """The exported page in headless Chromium: its GPU matrices are ``leafwind poses``.
 
 Issue 14's must-show: for the default scene, a twig and a 200-leaf tree, the lamina,
-petiole and branch matrices the page computes at 0, 1/3, 2 and 7.77 s, read back from the
-GPU, within 1e-4 of the CPU poses relative to the scene's size; the page's ``info``; no
-console error on load; the folder export (``--format web``) served statically gives the
-same matrices.
+petiole and branch matrices the page computes, read back from the GPU, within 1e-4 of
+the CPU poses relative to the scene's size, at 0, 1/3, 2 and 7.77 s (the tree at 2 s in
+the default set: SwiftShader reads its 416 branches back in about a second a time; all
+four times under ``-m slow``); the page's ``info``; no console error on load; the folder
+export (``leafwind export --format web``) served statically gives the same matrices.
 """
 
 from __future__ import annotations
@@ -13,12 +14,15 @@ import numpy as np
 import pytest
 from _webpage import (
     SCENES,
+    TIMES,
     check_parity,
     export,
+    export_cli,
     load,
     reference,
     scene_file,
     serve,
+    web_cli_missing,
     web_export_missing,
 )
 
@@ -34,8 +38,8 @@ def pages(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pages")
     out = {}
     for name in SCENES:
-        out[name] = (load(name, folder),
-                     export(scene_file(name, folder), folder / f"{name}.html"))
+        scene = load(name, folder)
+        out[name] = (scene, export(scene, folder / f"{name}.html"))
     return out
 
 
@@ -45,8 +49,10 @@ def _open(browser, page, size=SIZE):
     return browser.evaluate("leafwind.info")
 
 
-@pytest.mark.parametrize("name", list(SCENES))
-def test_page_matrices_are_the_poses(browser, pages, name):
+@pytest.mark.parametrize("name,times", [
+    ("default", TIMES), ("twig", TIMES), ("tree200", (2.0,)),
+    pytest.param("tree200", TIMES, marks=pytest.mark.slow, id="tree200-all-times")])
+def test_page_matrices_are_the_poses(browser, pages, name, times):
     scene, page = pages[name]
     info = _open(browser, page)
     assert browser.console_errors == []
@@ -58,28 +64,33 @@ def test_page_matrices_are_the_poses(browser, pages, name):
     assert info["loop"] is None
     assert list(info["size"]) == [scene.config.output.width, scene.config.output.height]
     assert info["maxTextureSize"] >= 4096
-    worst = check_parity(browser, scene)
+    worst = check_parity(browser, scene, times)
     # The motion is there: the leaves move between the times compared, by more than the
     # tolerance (a page frozen at t = 0 fails above).
     a, b = reference(scene, 0.0)["lamina"], reference(scene, 2.0)["lamina"]
-    assert np.abs(a - b)[:, :3, :3].max() > 100 * max(worst.values(), 1e-4)
+    assert np.abs(a - b)[:, :3, :3].max() > 100 * max(*worst.values(), 1e-4)
 
 
 def test_page_file_is_self_contained(pages):
     """One file: no script, style or image from elsewhere, nothing from the network."""
     text = pages["default"][1].read_text("utf-8")
-    for bad in ('src="http', "src='http", 'href="http', "import(\"http", "from \"http",
+    for bad in ('src="http', "src='http", 'href="http', 'import("http', 'from "http',
                 ' src="./', ' src="/'):
         assert bad not in text, bad
-    assert "THREE" in text or "three" in text
+    assert "REVISION" in text  # three.js inlined
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(web_cli_missing() is not None, reason=str(web_cli_missing()))
 def test_folder_export_served_gives_the_same_matrices(browser, tmp_path):
     scene = load("twig", tmp_path)
-    out = export(scene_file("twig", tmp_path), tmp_path / "twig-web", "--format", "web")
+    out = export_cli(scene_file("twig", tmp_path), tmp_path / "twig-web", "--format", "web")
     names = {p.name for p in out.iterdir()}
     assert {"index.html", "leafwind-wind.js"} <= names, names
     with serve(out) as url:
         _open(browser, url + "index.html")
         assert browser.console_errors == []
         check_parity(browser, scene, times=(2.0, 7.77))
+    html = export_cli(scene_file("twig", tmp_path), tmp_path / "twig.html")
+    _open(browser, html)
+    check_parity(browser, scene, times=(2.0,))
