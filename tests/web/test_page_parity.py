@@ -2,10 +2,9 @@
 
 Issue 14's must-show: for the default scene, a twig and a 200-leaf tree, the lamina,
 petiole and branch matrices the page computes, read back from the GPU, within 1e-4 of
-the CPU poses relative to the scene's size, at 0, 1/3, 2 and 7.77 s (the tree at 2 s in
-the default set: SwiftShader reads its 416 branches back in about a second a time; all
-four times under ``-m slow``); the page's ``info``; no console error on load; the folder
-export (``leafwind export --format web``) served statically gives the same matrices.
+the CPU poses relative to the scene's size, at 0, 1/3, 2 and 7.77 s; the page's
+``info``; no console error on load; the folder export (``leafwind export --format web``,
+under ``-m slow``) served statically gives the same matrices.
 """
 
 from __future__ import annotations
@@ -49,10 +48,8 @@ def _open(browser, page, size=SIZE):
     return browser.evaluate("leafwind.info")
 
 
-@pytest.mark.parametrize("name,times", [
-    ("default", TIMES), ("twig", TIMES), ("tree200", (2.0,)),
-    pytest.param("tree200", TIMES, marks=pytest.mark.slow, id="tree200-all-times")])
-def test_page_matrices_are_the_poses(browser, pages, name, times):
+@pytest.mark.parametrize("name", list(SCENES))
+def test_page_matrices_are_the_poses(browser, pages, name):
     scene, page = pages[name]
     info = _open(browser, page)
     assert browser.console_errors == []
@@ -64,7 +61,7 @@ def test_page_matrices_are_the_poses(browser, pages, name, times):
     assert info["loop"] is None
     assert list(info["size"]) == [scene.config.output.width, scene.config.output.height]
     assert info["maxTextureSize"] >= 4096
-    worst = check_parity(browser, scene, times)
+    worst = check_parity(browser, scene, TIMES)
     # The motion is there: the leaves move between the times compared, by more than the
     # tolerance (a page frozen at t = 0 fails above).
     a, b = reference(scene, 0.0)["lamina"], reference(scene, 2.0)["lamina"]
