@@ -6,6 +6,10 @@ uploads them as they are, and the web export embeds them. The channel rows index
 table of every distinct noise channel the rig reads (leaf, branch and flutter drives,
 their common channels and gust lattices), in a fixed order: same rig, same arrays.
 
+:``pack_rig(..., dtype=np.float64)`` is the same packing without float32's rounding: what
+the compiled CPU engine (:mod:`leafwind.motion.engine`) builds its kernel inputs from, so
+that every consumer of the motion reads one packing.
+
 :func:`packed_drive` evaluates a drive from the arrays alone, the way the GLSL ``drive()``
 does (``glsl/drive.glsl``), in float64: the reference a port of the shaders is checked
 against, and itself checked against :meth:`leafwind.motion.ChannelDrive.__call__`.
@@ -25,6 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from leafwind.errors import MotionError
+
 __all__ = ["PackedRig", "noise_channels", "pack_rig", "packed_channel", "packed_drive"]
 
 F32 = np.float32
@@ -33,11 +39,14 @@ F32 = np.float32
 def noise_channels(rig: Any) -> list[Any]:
     """Every distinct noise channel that drives ``rig``, in :class:`PackedRig` row order:
     leaf drives, then branch drives, then flutter drives; per drive its bank, its common
-    channel, its gust lattice."""
+    channel, its gust lattice. ``rig`` may be a :class:`~leafwind.motion.BranchSet`
+    (branch drives only)."""
     seen: set[int] = set()
     chans: list[Any] = []
     flutter = rig.flutter.drives if getattr(rig, "flutter", None) is not None else ()
-    for d in list(rig.leaves.drives) + list(rig.branches.drives or ()) + list(flutter):
+    leaves = rig.leaves.drives if hasattr(rig, "leaves") else ()
+    branches = rig.branches if hasattr(rig, "branches") else rig
+    for d in list(leaves) + list(branches.drives or ()) + list(flutter):
         for ch in (*d.bank, d.common, *d.gust_lattice):
             if ch is not None and id(ch) not in seen:
                 seen.add(id(ch))
@@ -59,6 +68,10 @@ def lattice_first_row(drive: Any, rows: dict[int, int]) -> int | None:
 class PackedRig:
     """A rig's motion parameters as arrays (L leaves, B branches, C noise channels of at
     most W samples). Rows of channels are float32 (exact up to 2^24 channels).
+
+    Every float array below is float32 (what the GPU reads), or float64 in the form
+    ``pack_rig(..., dtype=np.float64)`` makes (:attr:`dtype`): the same values unrounded,
+    which the CPU engine reads.
 
     Attributes
     ----------
@@ -144,6 +157,11 @@ class PackedRig:
                 value.setflags(write=False)
 
     @property
+    def dtype(self) -> np.dtype:
+        """float32 (the GPU's form) or float64 (the CPU engine's)."""
+        return self.noise.dtype
+
+    @property
     def n_leaves(self) -> int:
         return int(self.leaf_amp.shape[0])
 
@@ -159,6 +177,20 @@ class PackedRig:
         if self.flutter_chan is not None:
             cols += [self.flutter_chan, self.flutter_offset, self.flutter_amp]
         return np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=F32)
+
+    def cubic_coeffs(self) -> NDArray[np.float64]:
+        """Per channel row and sample, the power-basis coefficients of the channel's
+        monotone cubic on the segment that starts there: ``(C, W, 4)`` float64, zero past
+        the channel's size (:func:`leafwind.noise.interp.loop_cubic_coeffs` of the packed
+        table and slopes; of the float64 form, exactly the channels' own)."""
+        from leafwind.noise.interp import loop_cubic_coeffs
+
+        out = np.zeros((*self.noise.shape[:2], 4))
+        for c in range(self.noise.shape[0]):
+            s = round(float(self.chan_info[c, 0]))
+            tab = self.noise[c, :s].astype(np.float64)
+            out[c, :s] = loop_cubic_coeffs(tab[:, 0], slopes=tab[:, 1])
+        return out
 
     def twig_records(self) -> NDArray[np.float32]:
         """Per leaf-bearing branch (:attr:`twig_index`), the twig pass's record ``(T, 26)``:
@@ -183,14 +215,33 @@ class PackedRig:
         return out
 
 
-def _mix(drives: Any, rows: dict[int, int], naxes: int) -> NDArray[np.float32]:
+def _mix(drives: Any, rows: dict[int, int], naxes: int, dt: np.dtype,
+         part: str) -> NDArray[np.floating]:
     out = np.array([[-1.0], [0.0], [-1.0], [0.0], [1.0]]).repeat(naxes, 1)
     for k, d in enumerate(drives or ()):
         first = lattice_first_row(d, rows) if d.gust_weight > 0 else None
+        if d.gust_weight > 0 and first is None:
+            raise MotionError(f"pack_rig: the {part} drive {k}'s gust lattice is not "
+                              "consecutive channels")
         out[:, k] = (float(rows.get(id(d.common), -1)), float(d.common_weight),
                      -1.0 if first is None else float(first), float(d.gust_weight),
                      float(max(1, len(d.gust_lattice))))
-    return out.astype(F32)
+    return out.astype(dt)
+
+
+def _gust_drive(drives: Any, part: str, *, same_delay: bool) -> Any:
+    """The drive whose place in the gust field (node, fraction; and delay if
+    ``same_delay``) the packing stores once for every axis; checked to be every gusty
+    axis's."""
+    gusty = [d for d in drives if d.gust_weight > 0]
+    ref = gusty[0] if gusty else drives[0]
+    for d in gusty[1:]:
+        if not (np.array_equal(d.gust_node, ref.gust_node)
+                and np.array_equal(d.gust_frac, ref.gust_frac)
+                and (not same_delay or np.array_equal(d.delay, ref.delay))):
+            raise MotionError(f"pack_rig: the {part} drives' axes sit at different places "
+                              "in the gust field (node, fraction or delay)")
+    return ref
 
 
 def _rows_of(drive: Any, rows: dict[int, int]) -> NDArray[np.float64]:
@@ -199,13 +250,14 @@ def _rows_of(drive: Any, rows: dict[int, int]) -> NDArray[np.float64]:
 
 
 def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | None = None,
-             top_ratio: float | None = None) -> PackedRig:
+             top_ratio: float | None = None, dtype: Any = np.float32) -> PackedRig:
     """Pack a rig's motion into arrays.
 
     Parameters
     ----------
-    source : leafwind.scene.Scene or leafwind.motion.Rig
-        A scene gives its rig, its leaves' scale and its leaf's petiole length.
+    source : leafwind.scene.Scene, leafwind.motion.Rig or leafwind.motion.BranchSet
+        A scene gives its rig, its leaves' scale and its leaf's petiole length; a branch
+        set alone packs no leaves (L = 0).
     leaf_scale : float or array_like of shape (L,), optional
         Overrides the scene's (a bare rig: 1).
     petiole_length : float, optional
@@ -213,14 +265,30 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
     top_ratio : float or array_like of shape (B,), optional
         The branch tubes' top/base radius ratio; overrides the scene layout's (a bare
         rig: 1).
+    dtype : {float32, float64}
+        Of the float arrays: float32 for a GPU (the default), float64 for the CPU engine.
 
     Returns
     -------
     PackedRig
+
+    Raises
+    ------
+    MotionError
+        For a ``dtype`` other than those, or a rig the layout cannot hold (a gust lattice
+        that is not consecutive channel rows, axes at different places in the gust field).
     """
     from leafwind.noise import loop_slopes
 
+    try:
+        name = None if dtype is None else np.dtype(dtype).name
+    except TypeError:
+        name = None
+    if name not in ("float32", "float64"):
+        raise MotionError(param="dtype", value=str(dtype), allowed="float32 or float64")
+    dt = np.dtype(name)
     rig = getattr(source, "rig", source)
+    has_leaves = hasattr(rig, "leaves")  # else a BranchSet alone
     if leaf_scale is None:
         leaf_scale = getattr(source, "leaf_scale", 1.0) if rig is not source else 1.0
     if petiole_length is None:
@@ -232,19 +300,20 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
     chans = noise_channels(rig)
     rows = {id(ch): i for i, ch in enumerate(chans)}
     width = max((c.table.size for c in chans), default=2)
-    noise = np.zeros((len(chans), width, 2), dtype=F32)
-    info = np.zeros((len(chans), 4), dtype=F32)
+    noise = np.zeros((len(chans), width, 2), dtype=dt)
+    info = np.zeros((len(chans), 4), dtype=dt)
     for i, c in enumerate(chans):
         s = c.table.size
         noise[i, :s, 0] = c.table
         noise[i, :s, 1] = loop_slopes(c.table)
         info[i] = (s, c.cycle, c.phase, 0.0)
-    lv, br = rig.leaves, rig.branches
-    n, nb = len(lv), len(br)
+    br = rig.branches if has_leaves else rig
+    nb = len(br)
     bdr = br.drives
+    branch_index = rig.branch_index if has_leaves else np.zeros(0, dtype=np.intp)
     # Branches: structural (no leaf on them) or leaf-bearing (the twig pass).
     bearing = np.zeros(nb, dtype=bool)
-    bearing[np.unique(rig.branch_index)] = True
+    bearing[np.unique(branch_index)] = True
     struct = np.flatnonzero(~bearing)
     struct_pos = -np.ones(nb, dtype=np.float64)
     struct_pos[struct] = np.arange(struct.size)
@@ -256,7 +325,8 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
     bgust = np.zeros((nb, 2))
     sway[:, 0:2] = br.amplitude
     if bdr is not None:
-        bgust[:] = np.stack([bdr[0].gust_node, bdr[0].gust_frac], -1)
+        gd = _gust_drive(bdr, "branch", same_delay=False)
+        bgust[:] = np.stack([gd.gust_node, gd.gust_frac], -1)
         for k in range(2):
             sway[:, 2 + k] = _rows_of(bdr[k], rows)
             boff[:, k] = bdr[k].offset
@@ -267,14 +337,28 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
     size[:, 2] = top_ratio
     size[:, 3] = np.where(br.parent >= 0, struct_pos[np.maximum(br.parent, 0)], -1.0)
     # Leaves.
-    chan = np.empty((n, 4))
-    off = np.empty((n, 4))
-    for k, d in enumerate(lv.drives):
-        chan[:, k] = _rows_of(d, rows)
-        off[:, k] = d.offset
+    n = len(rig.leaves) if has_leaves else 0
+    chan = np.zeros((n, 4))
+    off = np.zeros((n, 4))
+    amp = np.zeros((n, 4))
+    disp = np.zeros((n, 4))
+    gust = np.zeros((n, 2))
+    att = np.zeros((n, 3, 4))
+    ldr = ()
+    if has_leaves:
+        lv = rig.leaves
+        ldr = lv.drives
+        gd = _gust_drive(ldr, "leaf", same_delay=True)
+        for k, d in enumerate(ldr):
+            chan[:, k] = _rows_of(d, rows)
+            off[:, k] = d.offset
+        off[:, 3] = gd.delay
+        gust[:] = np.stack([gd.gust_node, gd.gust_frac], -1)
+        amp[:] = np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1)
+        scale = np.broadcast_to(np.asarray(leaf_scale, dtype=np.float64), (n,))
+        disp[:] = np.stack([lv.dx, lv.dy, scale, twig_row[branch_index]], -1)
+        att[:] = rig.attachment[:, :3, :]
     chan[:, 3] = petiole_length
-    off[:, 3] = lv.drives[0].delay
-    scale = np.broadcast_to(np.asarray(leaf_scale, dtype=np.float64), (n,))
     fs = getattr(rig, "flutter", None)
     fchan = foff = famp = None
     lag = step = 0.0
@@ -285,26 +369,24 @@ def pack_rig(source: Any, *, leaf_scale: Any = None, petiole_length: float | Non
             fchan[:, k] = _rows_of(d, rows)
             foff[:, k] = d.offset
         fchan[:, 3] = fs.pivot
-        famp = np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1).astype(F32)
-        fchan, foff = fchan.astype(F32), foff.astype(F32)
+        famp = np.stack([fs.pitch, fs.twist, fs.bend, fs.curl], -1).astype(dt)
+        fchan, foff = fchan.astype(dt), foff.astype(dt)
         lag, step = float(fs.lag), float(fs.step)
     return PackedRig(
         noise=noise, chan_info=info,
-        leaf_mix=_mix(lv.drives, rows, 3),
-        twig_mix=_mix(bdr, rows, 2),
-        leaf_attachment=np.asarray(rig.attachment[:, :3, :], dtype=F32),
-        leaf_amp=np.stack([lv.wx, lv.wy, lv.wr, lv.a], -1).astype(F32),
-        leaf_disp=np.stack([lv.dx, lv.dy, scale, twig_row[rig.branch_index]], -1).astype(F32),
-        leaf_chan=chan.astype(F32), leaf_offset=off.astype(F32),
-        leaf_gust=np.stack([lv.drives[0].gust_node, lv.drives[0].gust_frac], -1).astype(F32),
+        leaf_mix=_mix(ldr, rows, 3, dt, "leaf"),
+        twig_mix=_mix(bdr, rows, 2, dt, "branch"),
+        leaf_attachment=np.asarray(att, dtype=dt),
+        leaf_amp=amp.astype(dt), leaf_disp=disp.astype(dt),
+        leaf_chan=chan.astype(dt), leaf_offset=off.astype(dt),
+        leaf_gust=gust.astype(dt),
         flutter_chan=fchan, flutter_offset=foff, flutter_amp=famp,
         flutter_lag=lag, flutter_step=step,
-        branch_rest=np.asarray(br.rest[:, :3, :], dtype=F32),
-        branch_sway=sway.astype(F32), branch_offset=boff.astype(F32),
-        branch_gust=bgust.astype(F32), branch_size=size.astype(F32),
+        branch_rest=np.asarray(br.rest[:, :3, :], dtype=dt),
+        branch_sway=sway.astype(dt), branch_offset=boff.astype(dt),
+        branch_gust=bgust.astype(dt), branch_size=size.astype(dt),
         branch_parent=np.asarray(br.parent, dtype=np.int32), structural=~bearing,
         twig_index=tw_idx.astype(np.int64), struct_index=struct.astype(np.int64))
-
 
 def packed_channel(p: PackedRig, row: Any, times: Any) -> NDArray[np.float64]:
     """Channel rows ``row`` at ``times`` (broadcast together), as ``chan_eval`` in
