@@ -1,11 +1,18 @@
 """Compiled kernels of the world-pose update (numba), used by :mod:`.engine`.
 
-One fused loop over leaves × frames: per leaf-frame the three noise drives are read (own
-bank channel and the gust field's two lattice nodes as cubic gathers with the mixing
-weights folded into the coefficients, plus the per-frame common term), eqs. (9)-(13)
-applied, the three axis rotations applied to the attachment's columns, the result
-composed with the branch's world pose and the 4×4 written straight into the output; no
-temporaries. The branches get the same treatment (sway, then the hierarchy in parent-first order).
+One fused loop over leaves × frames, in blocks of leaf-frames: per block the three noise
+drives are read (own bank channel, the gust field's two lattice nodes and the per-frame
+common term, mixed convexly: :func:`_drive_block`, shared with the branches), eqs.
+(9)-(13) applied (:func:`_angles_block`), the flutter angles read
+(:func:`_flutter_block`), every sin/cos of the block taken at once, then per leaf-frame
+the local matrix, ``branch · attachment`` and ``world = base · local · F`` written
+straight into the outputs; no temporaries. :func:`_leaves` writes ``world`` alone (the
+pose update) or every array of :class:`~leafwind.motion.Poses` (``full``): one body. The
+branches get the same treatment (sway, then the hierarchy in parent-first order).
+
+The drives arrive as a view of the rig's float64 packing
+(:class:`leafwind.motion.engine.KernelDrives` of :func:`leafwind.motion.pack_rig`): one
+table of every channel's cubic coefficients and, per axis and element, where to read it.
 
 sin/cos are evaluated together by a Cody–Waite reduction to [−π/4, π/4] and fdlibm's
 kernel polynomials (error below 2 ulp for the bounded angles here; ``math.sin``/``cos``
@@ -103,230 +110,170 @@ def _sincos_block(x, s, c, m):  # pragma: no cover - compiled by numba
         c[j] = -c0 if (q == 1.0) | (q == 2.0) else c0
 
 
-def _leaves(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
-            has_gust, common, pow2, amp, att, bidx, bw, out):  # pragma: no cover - numba
-    """World poses of leaves ``lo:hi`` into ``out`` (L, T, 4, 4).
+def _advance(i, f, m, nt):  # pragma: no cover - compiled by numba
+    """The (element, frame) pair ``m`` pairs after ``(i, f)``, frames innermost."""
+    f += m
+    return i + f // nt, f % nt
 
-    Per axis k (X, Y, R): own read ``coef[base[k, i] + seg]`` at ``t·rate[k, i] + off[k, i]``
-    (samples), the gust field (if ``has_gust[k]``: nodes ``gbase[k, :, i]`` blended by
-    ``gmix[k, :, i]``) at ``t·grate[k] + goff[k, i]``, plus
-    ``common[k, f]``. ``amp`` (6, L): WX WY WR DX DY a. ``att`` (L, 12): attachment rows
-    0-2. ``bw`` (B, T, 12): branch world rows 0-2.
 
-    The (leaf, frame) pairs run in blocks of ``_BLK`` (leaf-major, so a block spans whole
-    or partial frame runs of consecutive leaves): noise and angles first (gathers), then
-    every sin/cos of the block in one vectorised loop, then rotations, composition and
-    the stores.
+def _drive_block(drv, common, times, i0, f0, m, nbuf, blk):  # pragma: no cover - numba
+    """The drives' noise for ``m`` (element, frame) pairs from ``(i0, f0)``: axis ``k``
+    of pair ``j`` into ``nbuf[k * blk + j]``.
+
+    ``drv`` is a drive view (:class:`leafwind.motion.engine.KernelDrives`): per axis
+    ``k`` and element ``i``, its own channel's segment table ``coef[base[k, i] + seg]``
+    read at ``t·rate[k, i] + off[k, i]`` samples with weight ``wown[k]``; the gust field
+    (if ``has_gust[k]``: lattice nodes ``gbase[k, :, i]`` blended by ``gmix[k, :, i]``,
+    the gust weight included) at ``t·grate[k] + goff[k, i]``; plus ``common[k, f]``, the
+    weighted common channel. The convex mix of :class:`~leafwind.motion.ChannelDrive`.
     """
+    coef, base, size, rate, off, wown, gbase, gsize, grate, goff, gmix, has_gust, pow2 = drv
     nt = times.size
-    blk = _BLK
-    ang = np.zeros(3 * blk)
-    sn = np.zeros(3 * blk)
-    cs = np.zeros(3 * blk)
-    disp = np.zeros(2 * blk)
-    gx, gy, gr = has_gust[0], has_gust[1], has_gust[2]
-    gzx, gzy, gzr = gsize[0], gsize[1], gsize[2]
-    gmx, gmy, gmr = gzx - 1, gzy - 1, gzr - 1
-    grx, gry, grr = grate[0], grate[1], grate[2]
-    total = (hi - lo) * nt
-    i0 = lo
-    f0 = 0
-    done = 0
-    while done < total:
-        m = min(blk, total - done)
-        # Pass 1: noise, eqs. (9)-(13).
+    for k in range(base.shape[0]):
+        w = wown[k]
+        gz = gsize[k]
+        gm = gz - 1
+        gr = grate[k]
+        o = k * blk
         i = i0
         f = f0
         j = 0
         while j < m:
             fe = min(nt, f + m - j)
-            bx0, by0, br0 = base[0, i], base[1, i], base[2, i]
-            zx, zy, zr = size[0, i], size[1, i], size[2, i]
-            mx, my, mr = zx - 1, zy - 1, zr - 1
-            rx, ry, rr = rate[0, i], rate[1, i], rate[2, i]
-            ox, oy, orr = off[0, i], off[1, i], off[2, i]
-            gox, goy, gor = goff[0, i], goff[1, i], goff[2, i]
-            gbx, gby, gbr = gbase[0, :, i], gbase[1, :, i], gbase[2, :, i]
-            gwx, gwy, gwr = gmix[0, :, i], gmix[1, :, i], gmix[2, :, i]
-            wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
-            dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
-            for ff in range(f, fe):
-                t = times[ff]
-                nx = _cubic(coef, bx0, mx, zx, pow2, t * rx + ox) + common[0, ff]
-                ny = _cubic(coef, by0, my, zy, pow2, t * ry + oy) + common[1, ff]
-                nr = _cubic(coef, br0, mr, zr, pow2, t * rr + orr) + common[2, ff]
-                if gx:
-                    nx += _gust(coef, gbx[0], gbx[1], gwx[0], gwx[1], gmx, gzx, pow2,
-                                t * grx + gox)
-                if gy:
-                    ny += _gust(coef, gby[0], gby[1], gwy[0], gwy[1], gmy, gzy, pow2,
-                                t * gry + goy)
-                if gr:
-                    nr += _gust(coef, gbr[0], gbr[1], gwr[0], gwr[1], gmr, gzr, pow2,
-                                t * grr + gor)
-                jj = j + ff - f
-                thx = wx * nx                        # (9)
-                ang[jj] = wy * ny                    # (10)
-                ang[blk + jj] = thx
-                ang[2 * blk + jj] = wr * nr + a * thx   # (13)
-                disp[jj] = dx * nx                   # (11)
-                disp[blk + jj] = dy * ny             # (12)
+            b0 = base[k, i]
+            z = size[k, i]
+            msk = z - 1
+            r = rate[k, i]
+            of = off[k, i]
+            if has_gust[k]:
+                g0, g1 = gbase[k, 0, i], gbase[k, 1, i]
+                w0, w1 = gmix[k, 0, i], gmix[k, 1, i]
+                go = goff[k, i]
+                for ff in range(f, fe):
+                    t = times[ff]
+                    v = w * _cubic(coef, b0, msk, z, pow2, t * r + of) + common[k, ff]
+                    nbuf[o + j + ff - f] = v + _gust(coef, g0, g1, w0, w1, gm, gz, pow2,
+                                                     t * gr + go)
+            else:
+                for ff in range(f, fe):
+                    nbuf[o + j + ff - f] = (w * _cubic(coef, b0, msk, z, pow2,
+                                                       times[ff] * r + of) + common[k, ff])
             j += fe - f
             f = fe
             if f == nt:
                 f = 0
                 i += 1
-        # Pass 2: every sin/cos of the block.
-        _sincos_block(ang, sn, cs, 3 * blk)
-        # Pass 3: attachment · T(SX, SY, 0) · R_Y · R_X · R_Z, by columns (R_Y mixes z, x;
-        # R_X mixes y, z; R_Z mixes x, y), then branch · that, stored.
-        i = i0
-        f = f0
-        j = 0
-        while j < m:
-            fe = min(nt, f + m - j)
-            a00, a01, a02, a03 = att[i, 0], att[i, 1], att[i, 2], att[i, 3]
-            a10, a11, a12, a13 = att[i, 4], att[i, 5], att[i, 6], att[i, 7]
-            a20, a21, a22, a23 = att[i, 8], att[i, 9], att[i, 10], att[i, 11]
-            bb = bw[bidx[i]]
-            o = out[i]
-            for ff in range(f, fe):
-                jj = j + ff - f
-                sy_, cy_ = sn[jj], cs[jj]
-                sx_, cx_ = sn[blk + jj], cs[blk + jj]
-                sr_, cr_ = sn[2 * blk + jj], cs[2 * blk + jj]
-                sxd = disp[jj]
-                syd = disp[blk + jj]
-                m00 = a00 * cy_ - a02 * sy_
-                m02 = a02 * cy_ + a00 * sy_
-                m10 = a10 * cy_ - a12 * sy_
-                m12 = a12 * cy_ + a10 * sy_
-                m20 = a20 * cy_ - a22 * sy_
-                m22 = a22 * cy_ + a20 * sy_
-                m01 = a01 * cx_ + m02 * sx_
-                m02 = m02 * cx_ - a01 * sx_
-                m11 = a11 * cx_ + m12 * sx_
-                m12 = m12 * cx_ - a11 * sx_
-                m21 = a21 * cx_ + m22 * sx_
-                m22 = m22 * cx_ - a21 * sx_
-                n00 = m00 * cr_ + m01 * sr_
-                n01 = m01 * cr_ - m00 * sr_
-                n10 = m10 * cr_ + m11 * sr_
-                n11 = m11 * cr_ - m10 * sr_
-                n20 = m20 * cr_ + m21 * sr_
-                n21 = m21 * cr_ - m20 * sr_
-                v0 = a00 * sxd + a01 * syd + a03
-                v1 = a10 * sxd + a11 * syd + a13
-                v2 = a20 * sxd + a21 * syd + a23
-                q = bb[ff]
-                w = o[ff]
-                for r in range(3):
-                    q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
-                    w[r, 0] = q0 * n00 + q1 * n10 + q2 * n20
-                    w[r, 1] = q0 * n01 + q1 * n11 + q2 * n21
-                    w[r, 2] = q0 * m02 + q1 * m12 + q2 * m22
-                    w[r, 3] = q0 * v0 + q1 * v1 + q2 * v2 + q3
-                w[3, 0] = 0.0
-                w[3, 1] = 0.0
-                w[3, 2] = 0.0
-                w[3, 3] = 1.0
-            j += fe - f
-            f = fe
-            if f == nt:
-                f = 0
-                i += 1
-        i0 = i
-        f0 = f
-        done += m
 
 
-def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate, goff,
-                 gmix, has_gust, common, pow2, amp, att, bidx, bw, io, fo, noise, angles, disp,
-                 local, world, has_base, bases):  # pragma: no cover - compiled by numba
-    """Every array of :class:`~leafwind.motion.Poses` for leaves ``lo:hi``, written at
-    rows ``i - io`` and frames ``fo + f`` of the outputs: ``noise`` (L', 3, T'), ``angles``
-    (L', T', 3), ``disp`` (L', T', 2), ``local``, ``world`` and (if ``has_base``) ``bases``
-    (L', T', 4, 4).
+def _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk):  # pragma: no cover - numba
+    """Eqs. (9)-(13) for the block's leaf-frames: ``ang`` gets θY, θX, θR (rows of
+    ``blk``, the order the rotations are applied), ``dsp`` SX, SY; ``amp`` (6, L): WX WY
+    WR DX DY a."""
+    i = i0
+    f = f0
+    j = 0
+    while j < m:
+        fe = min(nt, f + m - j)
+        wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
+        dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
+        for jj in range(j, j + fe - f):
+            nx = nbuf[jj]
+            ny = nbuf[blk + jj]
+            thx = wx * nx                              # (9)
+            ang[jj] = wy * ny                          # (10)
+            ang[blk + jj] = thx
+            ang[2 * blk + jj] = wr * nbuf[2 * blk + jj] + a * thx   # (13)
+            dsp[jj] = dx * nx                          # (11)
+            dsp[blk + jj] = dy * ny                    # (12)
+        j += fe - f
+        f = fe
+        if f == nt:
+            f = 0
+            i += 1
 
-    The same blocks as :func:`_leaves` (noise and angles, every sin/cos of the block, then
-    the matrices), with each intermediate stored: ``local`` entry by entry as
-    :func:`leafwind.motion.leaf.mat_leaf_local` writes it, ``base = branch · attachment``
-    and ``world = base · local`` as 3×4 products.
+
+def _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, fbd, blk,
+                   has_out):  # pragma: no cover - compiled by numba
+    """:class:`leafwind.motion.flutter.FlutterSet`'s angles for the block: χ and ψ into
+    ``ang`` rows 3 and 4, and (if ``has_out``) bend and curl into ``fbd`` rows 0 and 1.
+    Drives 0 pitch, 1 twist, 2 curl (own channels only); ``famp`` (4, L): P, Q, B, C.
+    Pitch and twist read their drive's increment over ``step`` s, ``(N(t) − N(t − step))
+    / 2``; the bend is the pitch band ``lag`` s late."""
+    coef, base, size, rate, off = fdrv[0], fdrv[1], fdrv[2], fdrv[3], fdrv[4]
+    pow2 = fdrv[12]
+    nt = times.size
+    i = i0
+    f = f0
+    j = 0
+    while j < m:
+        fe = min(nt, f + m - j)
+        b0, z0, r0, o0 = base[0, i], size[0, i], rate[0, i], off[0, i]
+        b1, z1, r1, o1 = base[1, i], size[1, i], rate[1, i], off[1, i]
+        b2, z2, r2, o2 = base[2, i], size[2, i], rate[2, i], off[2, i]
+        p, q, bnd, crl = famp[0, i], famp[1, i], famp[2, i], famp[3, i]
+        for ff in range(f, fe):
+            jj = j + ff - f
+            t = times[ff]
+            ang[3 * blk + jj] = p * (0.5 * (
+                _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
+                - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
+            ang[4 * blk + jj] = q * (0.5 * (
+                _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
+                - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
+            if has_out:
+                tl = t - lag
+                fbd[jj] = -bnd * (0.5 * (
+                    _cubic(coef, b0, z0 - 1, z0, pow2, tl * r0 + o0)
+                    - _cubic(coef, b0, z0 - 1, z0, pow2, (tl - step) * r0 + o0)))
+                fbd[blk + jj] = crl * (0.5 + 0.5 * _cubic(coef, b2, z2 - 1, z2, pow2,
+                                                          t * r2 + o2))
+        j += fe - f
+        f = fe
+        if f == nt:
+            f = 0
+            i += 1
+
+
+def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, fpiv, lag,
+            step, io, fo, full, noise, angles, disp, local, world, has_base, bases,
+            has_fout, fl_out, bd_out):  # pragma: no cover - compiled by numba
+    """Poses of leaves ``lo:hi`` at ``times``, written at rows ``i - io`` and frames
+    ``fo + f`` of the outputs: ``world`` (L', T', 4, 4) always, ``branch · attachment ·
+    local · F``; with ``full`` also ``noise`` (L', 3, T'), ``angles`` (L', T', 3),
+    ``disp`` (L', T', 2) and ``local`` (L', T', 4, 4), and ``bases`` (``branch ·
+    attachment``) if ``has_base``; with flutter on (``fl_on``, drives ``fdrv``, ``famp``
+    (4, L), pivots ``fpiv`` (L,)) ``F`` is the blade's flutter (else the identity) and,
+    if ``has_fout``, ``fl_out`` and ``bd_out`` (L', T', 2) get its angles and (bend,
+    curl). ``drv``: the leaves' three drives (X, Y, R); ``att`` (L, 12): attachment rows
+    0-2; ``bw`` (B, T, 12): branch world rows 0-2, ``bidx`` (L,) each leaf's branch.
+
+    The (leaf, frame) pairs run in blocks of ``_BLK`` (leaf-major): every drive read and
+    eqs. (9)-(13) of the block first (:func:`_drive_block`, :func:`_angles_block`,
+    :func:`_flutter_block`), then every sin/cos of the block in one vectorised loop, then
+    per pair ``local`` entry by entry as :func:`leafwind.motion.leaf.mat_leaf_local`
+    writes it, ``base = branch · attachment`` and ``world = base · local · F`` as 3×4
+    products, stored once: no temporaries beyond the block's scratch.
     """
     nt = times.size
     blk = _BLK
-    ang = np.zeros(3 * blk)
-    sn = np.zeros(3 * blk)
-    cs = np.zeros(3 * blk)
+    nbuf = np.zeros(3 * blk)
+    ang = np.zeros(5 * blk)
+    sn = np.zeros(5 * blk)
+    cs = np.zeros(5 * blk)
     dsp = np.zeros(2 * blk)
-    gx, gy, gr = has_gust[0], has_gust[1], has_gust[2]
-    gzx, gzy, gzr = gsize[0], gsize[1], gsize[2]
-    gmx, gmy, gmr = gzx - 1, gzy - 1, gzr - 1
-    grx, gry, grr = grate[0], grate[1], grate[2]
+    fbd = np.zeros(2 * blk)
+    nang = 5 * blk if fl_on else 3 * blk
     total = (hi - lo) * nt
     i0 = lo
     f0 = 0
     done = 0
     while done < total:
         m = min(blk, total - done)
-        i = i0
-        f = f0
-        j = 0
-        while j < m:
-            fe = min(nt, f + m - j)
-            bx0, by0, br0 = base[0, i], base[1, i], base[2, i]
-            zx, zy, zr = size[0, i], size[1, i], size[2, i]
-            mx, my, mr = zx - 1, zy - 1, zr - 1
-            rx, ry, rr = rate[0, i], rate[1, i], rate[2, i]
-            ox, oy, orr = off[0, i], off[1, i], off[2, i]
-            gox, goy, gor = goff[0, i], goff[1, i], goff[2, i]
-            gbx, gby, gbr = gbase[0, :, i], gbase[1, :, i], gbase[2, :, i]
-            gwx, gwy, gwr = gmix[0, :, i], gmix[1, :, i], gmix[2, :, i]
-            wx, wy, wr = amp[0, i], amp[1, i], amp[2, i]
-            dx, dy, a = amp[3, i], amp[4, i], amp[5, i]
-            nz = noise[i - io]
-            an = angles[i - io]
-            di = disp[i - io]
-            for ff in range(f, fe):
-                t = times[ff]
-                nx = _cubic(coef, bx0, mx, zx, pow2, t * rx + ox) + common[0, ff]
-                ny = _cubic(coef, by0, my, zy, pow2, t * ry + oy) + common[1, ff]
-                nr = _cubic(coef, br0, mr, zr, pow2, t * rr + orr) + common[2, ff]
-                if gx:
-                    nx += _gust(coef, gbx[0], gbx[1], gwx[0], gwx[1], gmx, gzx, pow2,
-                                t * grx + gox)
-                if gy:
-                    ny += _gust(coef, gby[0], gby[1], gwy[0], gwy[1], gmy, gzy, pow2,
-                                t * gry + goy)
-                if gr:
-                    nr += _gust(coef, gbr[0], gbr[1], gwr[0], gwr[1], gmr, gzr, pow2,
-                                t * grr + gor)
-                jj = j + ff - f
-                g = fo + ff
-                nz[0, g] = nx
-                nz[1, g] = ny
-                nz[2, g] = nr
-                thx = wx * nx                        # (9)
-                thy = wy * ny                        # (10)
-                thr = wr * nr + a * thx              # (13)
-                an[g, 0] = thx
-                an[g, 1] = thy
-                an[g, 2] = thr
-                ang[jj] = thy
-                ang[blk + jj] = thx
-                ang[2 * blk + jj] = thr
-                sxd = dx * nx                        # (11)
-                syd = dy * ny                        # (12)
-                di[g, 0] = sxd
-                di[g, 1] = syd
-                dsp[jj] = sxd
-                dsp[blk + jj] = syd
-            j += fe - f
-            f = fe
-            if f == nt:
-                f = 0
-                i += 1
-        _sincos_block(ang, sn, cs, 3 * blk)
+        _drive_block(drv, common, times, i0, f0, m, nbuf, blk)
+        _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk)
+        if fl_on:
+            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, fbd, blk, has_fout)
+        _sincos_block(ang, sn, cs, nang)
         i = i0
         f = f0
         j = 0
@@ -336,8 +283,9 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
             a10, a11, a12, a13 = att[i, 4], att[i, 5], att[i, 6], att[i, 7]
             a20, a21, a22, a23 = att[i, 8], att[i, 9], att[i, 10], att[i, 11]
             bb = bw[bidx[i]]
-            lo_ = local[i - io]
-            wo = world[i - io]
+            row = i - io
+            wo = world[row]
+            pv = fpiv[i] if fl_on else 0.0
             for ff in range(f, fe):
                 jj = j + ff - f
                 g = fo + ff
@@ -357,11 +305,30 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
                 l22 = cy_ * cx_
                 l03 = dsp[jj]
                 l13 = dsp[blk + jj]
-                w = lo_[g]
-                w[0, 0], w[0, 1], w[0, 2], w[0, 3] = l00, l01, l02, l03
-                w[1, 0], w[1, 1], w[1, 2], w[1, 3] = l10, l11, l12, l13
-                w[2, 0], w[2, 1], w[2, 2], w[2, 3] = l20, l21, l22, 0.0
-                w[3, 0], w[3, 1], w[3, 2], w[3, 3] = 0.0, 0.0, 0.0, 1.0
+                if full:
+                    nz = noise[row]
+                    nz[0, g] = nbuf[jj]
+                    nz[1, g] = nbuf[blk + jj]
+                    nz[2, g] = nbuf[2 * blk + jj]
+                    an = angles[row, g]
+                    an[0] = ang[blk + jj]
+                    an[1] = ang[jj]
+                    an[2] = ang[2 * blk + jj]
+                    di = disp[row, g]
+                    di[0] = l03
+                    di[1] = l13
+                    w = local[row, g]
+                    w[0, 0], w[0, 1], w[0, 2], w[0, 3] = l00, l01, l02, l03
+                    w[1, 0], w[1, 1], w[1, 2], w[1, 3] = l10, l11, l12, l13
+                    w[2, 0], w[2, 1], w[2, 2], w[2, 3] = l20, l21, l22, 0.0
+                    w[3, 0], w[3, 1], w[3, 2], w[3, 3] = 0.0, 0.0, 0.0, 1.0
+                # F (flutter.mat_flutter): R_X(χ) · R_Z(ψ) about the pivot on the midrib.
+                fsx, fcx = sn[3 * blk + jj], cs[3 * blk + jj]
+                fsz, fcz = sn[4 * blk + jj], cs[4 * blk + jj]
+                f10, f11 = fcx * fsz, fcx * fcz
+                f20, f21 = fsx * fsz, fsx * fcz
+                t1 = fsx * pv
+                t2 = pv * (1.0 - fcx)
                 q = bb[ff]
                 o = wo[g]
                 for r in range(3):
@@ -371,152 +338,116 @@ def _leaves_full(lo, hi, times, coef, base, size, rate, off, gbase, gsize, grate
                     b2 = q0 * a02 + q1 * a12 + q2 * a22
                     b3 = q0 * a03 + q1 * a13 + q2 * a23 + q3
                     if has_base:
-                        e = bases[i - io, g]
+                        e = bases[row, g]
                         e[r, 0], e[r, 1], e[r, 2], e[r, 3] = b0, b1, b2, b3
-                    o[r, 0] = b0 * l00 + b1 * l10 + b2 * l20
-                    o[r, 1] = b0 * l01 + b1 * l11 + b2 * l21
-                    o[r, 2] = b0 * l02 + b1 * l12 + b2 * l22
-                    o[r, 3] = b0 * l03 + b1 * l13 + b3
+                    w0 = b0 * l00 + b1 * l10 + b2 * l20
+                    w1 = b0 * l01 + b1 * l11 + b2 * l21
+                    w2 = b0 * l02 + b1 * l12 + b2 * l22
+                    w3 = b0 * l03 + b1 * l13 + b3
+                    if fl_on:
+                        o[r, 0] = w0 * fcz + w1 * f10 + w2 * f20
+                        o[r, 1] = w1 * f11 + w2 * f21 - w0 * fsz
+                        o[r, 2] = w2 * fcx - w1 * fsx
+                        o[r, 3] = w3 + w1 * t1 + w2 * t2
+                    else:
+                        o[r, 0], o[r, 1], o[r, 2], o[r, 3] = w0, w1, w2, w3
                 o[3, 0], o[3, 1], o[3, 2], o[3, 3] = 0.0, 0.0, 0.0, 1.0
                 if has_base:
-                    e = bases[i - io, g]
+                    e = bases[row, g]
                     e[3, 0], e[3, 1], e[3, 2], e[3, 3] = 0.0, 0.0, 0.0, 1.0
+                if has_fout:
+                    fo_ = fl_out[row, g]
+                    fo_[0], fo_[1] = ang[3 * blk + jj], ang[4 * blk + jj]
+                    bo = bd_out[row, g]
+                    bo[0], bo[1] = fbd[jj], fbd[blk + jj]
             j += fe - f
             f = fe
             if f == nt:
                 f = 0
                 i += 1
-        i0 = i
-        f0 = f
+        i0, f0 = _advance(i0, f0, m, nt)
         done += m
 
 
-def _flutter(lo, hi, times, coef, base, size, rate, off, pow2, amp, lag, step, pivot, io,
-             fo, world, fl, bd, has_out):  # pragma: no cover - compiled by numba
-    """``world ← world · F`` for leaves ``lo:hi`` (rows ``i - io``, frames ``fo + f``):
-    :class:`leafwind.motion.flutter.FlutterSet`'s angles (χ, ψ) and bend (bend, curl),
-    written to ``fl`` and ``bd`` (L', T', 2) if ``has_out``. Drives 0 pitch, 1 twist,
-    2 curl; ``amp`` (4, L): P, Q, B, C. Pitch and twist read the increment of their drive
-    over ``step`` seconds, ``(N(t) − N(t − step)) / 2``. Blocks of leaf-frames as in
-    :func:`_leaves`: the angles first, their sin/cos in one vectorised pass, then the
-    products."""
+def _branches(times, drv, common, amp, rest, parent, out):  # pragma: no cover - numba
+    """World poses of every branch, ``out`` (B, T, 12): rest · R_Y(φY) · R_X(φX), composed
+    with the parent's (parents come first, so a block's pairs in order find theirs
+    done). ``drv``: the branches' two drives (X, Y), read as the leaves' are, in blocks;
+    ``amp`` (2, B)."""
+    nb = parent.size
     nt = times.size
     blk = _BLK
+    nbuf = np.zeros(2 * blk)
     ang = np.zeros(2 * blk)
     sn = np.zeros(2 * blk)
     cs = np.zeros(2 * blk)
-    total = (hi - lo) * nt
-    i0 = lo
+    total = nb * nt
+    i0 = 0
     f0 = 0
     done = 0
     while done < total:
         m = min(blk, total - done)
+        _drive_block(drv, common, times, i0, f0, m, nbuf, blk)
         i = i0
         f = f0
-        for jj in range(m):
-            t = times[f]
-            b0, z0, r0, o0 = base[0, i], size[0, i], rate[0, i], off[0, i]
-            b1, z1, r1, o1 = base[1, i], size[1, i], rate[1, i], off[1, i]
-            ang[jj] = amp[0, i] * (0.5 * (
-                _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
-                - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
-            ang[blk + jj] = amp[1, i] * (0.5 * (
-                _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
-                - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
-            if has_out:
-                g = fo + f
-                fl[i - io, g, 0] = ang[jj]
-                fl[i - io, g, 1] = ang[blk + jj]
-                tl = t - lag
-                bd[i - io, g, 0] = -amp[2, i] * (0.5 * (
-                    _cubic(coef, b0, z0 - 1, z0, pow2, tl * r0 + o0)
-                    - _cubic(coef, b0, z0 - 1, z0, pow2, (tl - step) * r0 + o0)))
-                b2, z2 = base[2, i], size[2, i]
-                bd[i - io, g, 1] = amp[3, i] * (0.5 + 0.5 * _cubic(
-                    coef, b2, z2 - 1, z2, pow2, t * rate[2, i] + off[2, i]))
-            f += 1
+        j = 0
+        while j < m:
+            fe = min(nt, f + m - j)
+            ax, ay = amp[0, i], amp[1, i]
+            for jj in range(j, j + fe - f):
+                ang[jj] = ay * nbuf[blk + jj]
+                ang[blk + jj] = ax * nbuf[jj]
+            j += fe - f
+            f = fe
             if f == nt:
                 f = 0
                 i += 1
         _sincos_block(ang, sn, cs, 2 * blk)
         i = i0
         f = f0
-        for jj in range(m):
-            sx, cx = sn[jj], cs[jj]
-            sz, cz = sn[blk + jj], cs[blk + jj]
-            pv = pivot[i]
-            f10, f11 = cx * sz, cx * cz
-            f20, f21 = sx * sz, sx * cz
-            t1 = sx * pv
-            t2 = pv * (1.0 - cx)
-            w = world[i - io, fo + f]
-            for r in range(3):
-                q0, q1, q2 = w[r, 0], w[r, 1], w[r, 2]
-                w[r, 0] = q0 * cz + q1 * f10 + q2 * f20
-                w[r, 1] = q1 * f11 + q2 * f21 - q0 * sz
-                w[r, 2] = q2 * cx - q1 * sx
-                w[r, 3] = w[r, 3] + q1 * t1 + q2 * t2
-            f += 1
+        j = 0
+        while j < m:
+            fe = min(nt, f + m - j)
+            p = parent[i]
+            a00, a01, a02, a03 = rest[i, 0], rest[i, 1], rest[i, 2], rest[i, 3]
+            a10, a11, a12, a13 = rest[i, 4], rest[i, 5], rest[i, 6], rest[i, 7]
+            a20, a21, a22, a23 = rest[i, 8], rest[i, 9], rest[i, 10], rest[i, 11]
+            for ff in range(f, fe):
+                jj = j + ff - f
+                sy_, cy_ = sn[jj], cs[jj]
+                sx_, cx_ = sn[blk + jj], cs[blk + jj]
+                m00 = a00 * cy_ - a02 * sy_
+                m02 = a02 * cy_ + a00 * sy_
+                m10 = a10 * cy_ - a12 * sy_
+                m12 = a12 * cy_ + a10 * sy_
+                m20 = a20 * cy_ - a22 * sy_
+                m22 = a22 * cy_ + a20 * sy_
+                m01 = a01 * cx_ + m02 * sx_
+                m02 = m02 * cx_ - a01 * sx_
+                m11 = a11 * cx_ + m12 * sx_
+                m12 = m12 * cx_ - a11 * sx_
+                m21 = a21 * cx_ + m22 * sx_
+                m22 = m22 * cx_ - a21 * sx_
+                o = out[i, ff]
+                if p < 0:
+                    o[0], o[1], o[2], o[3] = m00, m01, m02, a03
+                    o[4], o[5], o[6], o[7] = m10, m11, m12, a13
+                    o[8], o[9], o[10], o[11] = m20, m21, m22, a23
+                else:
+                    q = out[p, ff]
+                    for r in range(3):
+                        q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
+                        o[4 * r] = q0 * m00 + q1 * m10 + q2 * m20
+                        o[4 * r + 1] = q0 * m01 + q1 * m11 + q2 * m21
+                        o[4 * r + 2] = q0 * m02 + q1 * m12 + q2 * m22
+                        o[4 * r + 3] = q0 * a03 + q1 * a13 + q2 * a23 + q3
+            j += fe - f
+            f = fe
             if f == nt:
                 f = 0
                 i += 1
-        i0 = i
-        f0 = f
+        i0, f0 = _advance(i0, f0, m, nt)
         done += m
-
-
-def _branches(times, coef, base, size, rate, off, gbase, gsize, grate, goff, gmix,
-              has_gust, common, pow2, amp, rest, parent, out):  # pragma: no cover - numba
-    """World poses of every branch, ``out`` (B, T, 12): rest · R_Y(φY) · R_X(φX), composed
-    with the parent's (parents come first). Axis 0 = X sway, 1 = Y; ``amp`` (2, B)."""
-    nb = parent.size
-    nt = times.size
-    for b in range(nb):
-        p = parent[b]
-        a00, a01, a02, a03 = rest[b, 0], rest[b, 1], rest[b, 2], rest[b, 3]
-        a10, a11, a12, a13 = rest[b, 4], rest[b, 5], rest[b, 6], rest[b, 7]
-        a20, a21, a22, a23 = rest[b, 8], rest[b, 9], rest[b, 10], rest[b, 11]
-        for f in range(nt):
-            t = times[f]
-            nx = _cubic(coef, base[0, b], size[0, b] - 1, size[0, b], pow2,
-                        t * rate[0, b] + off[0, b]) + common[0, f]
-            ny = _cubic(coef, base[1, b], size[1, b] - 1, size[1, b], pow2,
-                        t * rate[1, b] + off[1, b]) + common[1, f]
-            if has_gust[0]:
-                nx += _gust(coef, gbase[0, 0, b], gbase[0, 1, b], gmix[0, 0, b],
-                            gmix[0, 1, b], gsize[0] - 1, gsize[0], pow2,
-                            t * grate[0] + goff[0, b])
-            if has_gust[1]:
-                ny += _gust(coef, gbase[1, 0, b], gbase[1, 1, b], gmix[1, 0, b],
-                            gmix[1, 1, b], gsize[1] - 1, gsize[1], pow2,
-                            t * grate[1] + goff[1, b])
-            sy_, cy_ = _sincos(amp[1, b] * ny)
-            sx_, cx_ = _sincos(amp[0, b] * nx)
-            m00 = a00 * cy_ - a02 * sy_
-            m02 = a02 * cy_ + a00 * sy_
-            m10 = a10 * cy_ - a12 * sy_
-            m12 = a12 * cy_ + a10 * sy_
-            m20 = a20 * cy_ - a22 * sy_
-            m22 = a22 * cy_ + a20 * sy_
-            m01 = a01 * cx_ + m02 * sx_
-            m02 = m02 * cx_ - a01 * sx_
-            m11 = a11 * cx_ + m12 * sx_
-            m12 = m12 * cx_ - a11 * sx_
-            m21 = a21 * cx_ + m22 * sx_
-            m22 = m22 * cx_ - a21 * sx_
-            o = out[b, f]
-            if p < 0:
-                o[0], o[1], o[2], o[3] = m00, m01, m02, a03
-                o[4], o[5], o[6], o[7] = m10, m11, m12, a13
-                o[8], o[9], o[10], o[11] = m20, m21, m22, a23
-            else:
-                q = out[p, f]
-                for r in range(3):
-                    q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
-                    o[4 * r] = q0 * m00 + q1 * m10 + q2 * m20
-                    o[4 * r + 1] = q0 * m01 + q1 * m11 + q2 * m21
-                    o[4 * r + 2] = q0 * m02 + q1 * m12 + q2 * m22
-                    o[4 * r + 3] = q0 * a03 + q1 * a13 + q2 * a23 + q3
 
 
 def _quat(m00, m01, m02, m10, m11, m12, m20, m21, m22):  # pragma: no cover - numba
@@ -607,7 +538,9 @@ def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
 
 
 _HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_gust": _gust,
-            "_sincos_block": _sincos_block, "_quat": _quat}
+            "_sincos_block": _sincos_block, "_quat": _quat, "_advance": _advance,
+            "_drive_block": _drive_block, "_angles_block": _angles_block,
+            "_flutter_block": _flutter_block}
 def _build(numba):
     opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the
@@ -617,11 +550,9 @@ def _build(numba):
         glb[name] = numba.njit(**opts)(fn)
     return {
         "leaves": numba.njit(**opts)(_leaves),
-        "leaves_full": numba.njit(**opts)(_leaves_full),
         "leaf_tracks": numba.njit(**opts)(_leaf_tracks),
         "quats": numba.njit(**opts)(_quats),
         "branches": numba.njit(**opts)(_branches),
-        "flutter": numba.njit(**opts)(_flutter),
         "sincos": numba.njit(**opts)(_sincos_array),
     }
 

@@ -20,8 +20,10 @@ transforms are rigid to ~1e-7); ``"double"`` (the default) keeps float64 through
 
 Where numba is available (a core dependency) the work runs in compiled kernels instead
 (:mod:`leafwind.motion._kernels`, compiled on first use): one fused loop over leaves ×
-frames for the leaves and one over branches × frames for the sway and hierarchy, reading
-the same precomputed cubic coefficients and writing each 4×4 once. Their sin/cos is
+frames for the leaves (flutter included) and one over branches × frames for the sway and
+hierarchy, writing each 4×4 once. Their inputs are views (:class:`KernelDrives`) of the
+rig's float64 packing, :func:`leafwind.motion.pack_rig` with ``dtype=np.float64``: the
+same packing the GPU reads in float32. Their sin/cos is
 float64-accurate for either ``trig``. ``jit=False`` or ``LEAFWIND_NO_JIT=1`` keeps the
 numpy path above; both agree with :meth:`~leafwind.motion.hierarchy.Rig.poses` to float
 rounding.
@@ -38,7 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from leafwind.errors import MotionError
 
-__all__ = ["DriveReader", "WorldPoseEngine", "branch_entries", "compose34"]
+__all__ = ["DriveReader", "KernelDrives", "WorldPoseEngine", "branch_entries", "compose34",
+           "kernel_drives"]
 
 _CHUNK = 8192  # elements (leaves × frames) per chunk: the temporaries stay in L2
 _JIT_THREAD_MIN = 1 << 16  # leaf-frames below which the compiled kernel runs in one thread
@@ -225,99 +228,132 @@ def _rot_right(m: list, i: int, j: int, c: NDArray, s: NDArray) -> None:
         m[3 * r + i], m[3 * r + j] = new_a, new_b
 
 
-class _PackedDrives:
-    """Several drives (one per axis) as the flat arrays the compiled kernels read.
+class KernelDrives:
+    """One part's noise drives as the compiled kernels read them: a view of a rig's
+    float64 packing (:func:`leafwind.motion.pack_rig` with ``dtype=np.float64``).
 
-    Per axis ``k`` and leaf ``i``: ``base[k, i]``, ``size[k, i]`` (the segment table of its
-    bank channel inside ``coef``), ``rate[k, i]`` (samples/s) and ``off[k, i]`` (samples);
-    the gust's ``gsize[k]``, ``grate[k]`` (its lattice's channels are alike) and per
-    leaf ``goff[k, i]``, the segment tables of its two lattice nodes ``gbase[k, 0:2, i]``
-    and their blend weights ``gmix[k, 0:2, i]``. The mixing weights are folded into the
-    coefficients, as in :class:`DriveReader`.
+    ``part`` is ``"leaf"`` (the X, Y, R drives of every leaf), ``"twig"`` (the X, Y sway
+    of every branch) or ``"flutter"`` (pitch, twist, curl of every leaf). :attr:`args` is
+    the kernels' drive tuple ``(coef, base, size, rate, off, wown, gbase, gsize, grate,
+    goff, gmix, has_gust, pow2)``: ``coef`` (C·W, 4) the cubic coefficients of every
+    channel row (:meth:`PackedRig.cubic_coeffs`, row ``r`` at ``r·W``); per axis ``k`` and
+    element ``i`` the segment table ``base[k, i]``, its size, its rate (samples/s) and
+    offset (samples, the channel's phase included); the own read's weight ``wown[k] =
+    (1 − g)(1 − s)``; the gust lattice's two nodes, their weights ``g·(1 − f)`` and
+    ``g·f``, the lattice's size and rate, each element's offset (delay and phase);
+    whether axis ``k`` has a gust; whether every size is a power of two. :meth:`common`
+    gives the weighted common term ``(1 − g)·s·common(t)``.
+
+    ``still=True``: every read is zero (branches without sway).
     """
 
-    def __init__(self, drives: tuple) -> None:
-        from leafwind.noise.interp import loop_cubic_coeffs
-
-        na = len(drives)
-        n = len(drives[0])
-        tables: list[NDArray] = []
-        start = 0
-
-        def add(ch: Any, w: float) -> int:
-            nonlocal start
-            c = loop_cubic_coeffs(ch.table) * w
-            tables.append(c)
-            s0, start = start, start + c.shape[0]
-            return s0
-
-        self.base = np.zeros((na, n), dtype=np.int64)
-        self.size = np.ones((na, n), dtype=np.int64)
-        self.rate = np.zeros((na, n))
-        self.off = np.zeros((na, n))
-        self.gbase = np.zeros((na, 2, n), dtype=np.int64)
-        self.gsize = np.ones(na, dtype=np.int64)
-        self.grate = np.zeros(na)
-        self.goff = np.zeros((na, n))
-        self.gmix = np.zeros((na, 2, n))
-        self.has_gust = np.zeros(na, dtype=np.bool_)
-        self.readers = [DriveReader(d) for d in drives]
-        sizes_all = []
-        for k, d in enumerate(drives):
-            g, s = d.gust_weight, d.common_weight
-            w_own = (1.0 - g) * (1.0 - s)
-            starts = np.array([add(ch, w_own) for ch in d.bank], dtype=np.int64)
-            sizes = np.array([ch.table.shape[-1] for ch in d.bank], dtype=np.int64)
-            rates = np.array([_channel_rate(ch) for ch in d.bank])
-            phases = np.array([float(ch.phase) for ch in d.bank])
-            self.base[k] = starts[d.index]
-            self.size[k] = sizes[d.index]
-            self.rate[k] = rates[d.index]
-            self.off[k] = (d.offset + phases[d.index]) * self.rate[k]
-            sizes_all.append(sizes)
-            if g > 0.0:
-                self.has_gust[k] = True
-                lat = d.gust_lattice
-                first = lat[0]
-                if any(ch.table.shape != first.table.shape or ch.phase != first.phase
-                       or _channel_rate(ch) != _channel_rate(first) for ch in lat):
-                    raise MotionError("the gust lattice's channels must be alike "
-                                      "(size, rate, phase)")
-                gstarts = np.array([add(ch, g) for ch in lat], dtype=np.int64)
-                self.gbase[k, 0] = gstarts[d.gust_node]
-                self.gbase[k, 1] = gstarts[(d.gust_node + 1) % len(lat)]
-                self.gmix[k, 0] = 1.0 - d.gust_frac
-                self.gmix[k, 1] = d.gust_frac
-                self.gsize[k] = first.table.shape[-1]
-                self.grate[k] = _channel_rate(first)
-                self.goff[k] = (-d.delay + float(first.phase)) * self.grate[k]
-                sizes_all.append(self.gsize[k:k + 1])
-        self.coef = np.ascontiguousarray(np.concatenate(tables))
-        allsz = np.concatenate(sizes_all)
+    def __init__(self, packed: Any, part: str, coef: NDArray | None = None, *,
+                 still: bool = False) -> None:
+        p = packed
+        info = np.asarray(p.chan_info, dtype=np.float64)
+        width = p.noise.shape[1]
+        if part == "leaf":
+            rows, offs = p.leaf_chan[:, :3], p.leaf_offset[:, :3]
+            delay = np.repeat(p.leaf_offset[:, 3:4], 3, axis=1)
+            gust, mix = p.leaf_gust, p.leaf_mix
+        elif part == "twig":
+            rows, offs = p.branch_sway[:, 2:4], p.branch_offset[:, :2]
+            delay = p.branch_offset[:, 2:4]
+            gust, mix = p.branch_gust, p.twig_mix
+        elif part == "flutter" and p.flutter_chan is not None:
+            rows, offs = p.flutter_chan[:, :3], p.flutter_offset[:, :3]
+            delay, gust = np.zeros_like(offs), np.zeros((offs.shape[0], 2))
+            mix = np.array([[-1.0], [0.0], [-1.0], [0.0], [1.0]]).repeat(3, 1)
+        else:
+            raise MotionError(param="part", value=part,
+                              allowed="'leaf', 'twig' or 'flutter' (a rig with flutter)")
+        na, n = rows.shape[1], rows.shape[0]
+        self._mix = np.asarray(mix, dtype=np.float64)
+        self._info, self._noise = info, p.noise
+        still = still or info.shape[0] == 0
+        if still:
+            coef = np.zeros((1, 4))
+        elif coef is None:
+            coef = np.ascontiguousarray(p.cubic_coeffs().reshape(-1, 4))
+        self.coef = coef
+        r = np.zeros((na, n), dtype=np.int64) if still else \
+            np.ascontiguousarray(rows.T).astype(np.int64)
+        size = np.ones((na, n), dtype=np.int64) if still else info[r, 0].astype(np.int64)
+        rate = np.zeros((na, n)) if still else info[r, 0] / info[r, 1]
+        off = np.zeros((na, n)) if still else (offs.T.astype(np.float64) + info[r, 2]) * rate
+        g, s = self._mix[3], self._mix[1]
+        wown = np.zeros(na) if still else (1.0 - g) * (1.0 - s)
+        gbase = np.zeros((na, 2, n), dtype=np.int64)
+        gsize = np.ones(na, dtype=np.int64)
+        grate = np.zeros(na)
+        goff = np.zeros((na, n))
+        gmix = np.zeros((na, 2, n))
+        has_gust = np.zeros(na, dtype=np.bool_)
+        sizes = [size.ravel()]
+        for k in range(na):
+            if still or g[k] <= 0.0:
+                continue
+            first, nodes = int(self._mix[2, k]), int(self._mix[4, k])
+            lat = info[first:first + nodes, :3]
+            if np.any(lat != lat[0]):
+                raise MotionError("the gust lattice's channels must be alike "
+                                  "(size, rate, phase)")
+            node = gust[:, 0].astype(np.int64)
+            frac = gust[:, 1].astype(np.float64)
+            has_gust[k] = True
+            gbase[k, 0] = (first + node) * width
+            gbase[k, 1] = (first + (node + 1) % nodes) * width
+            gmix[k, 0] = g[k] * (1.0 - frac)
+            gmix[k, 1] = g[k] * frac
+            gsize[k] = int(lat[0, 0])
+            grate[k] = lat[0, 0] / lat[0, 1]
+            goff[k] = (-delay[:, k].astype(np.float64) + lat[0, 2]) * grate[k]
+            sizes.append(gsize[k:k + 1])
+        self.base = r * width
+        allsz = np.concatenate(sizes)
         self.pow2 = bool(np.all(allsz & (allsz - 1) == 0))
+        self.still = still
+        #: The kernels' drive tuple.
+        self.args = (self.coef, np.ascontiguousarray(self.base), np.ascontiguousarray(size),
+                     np.ascontiguousarray(rate), np.ascontiguousarray(off), wown, gbase,
+                     gsize, grate, goff, gmix, has_gust, self.pow2)
 
-    def common(self, t: NDArray) -> NDArray:
-        """The weighted common term of every axis at ``t``: ``(axes, T)``."""
-        out = np.zeros((len(self.readers), t.size))
-        for k, r in enumerate(self.readers):
-            c = r.common_values(t)
-            if c is not None:
-                out[k] = c
+    @property
+    def axes(self) -> int:
+        return int(self.base.shape[0])
+
+    def common(self, t: NDArray) -> NDArray[np.float64]:
+        """The weighted common term of every axis at ``t`` (T,): ``(axes, T)``."""
+        from leafwind.noise.interp import loop_interp
+
+        out = np.zeros((self.axes, t.size))
+        if self.still:
+            return out
+        for k in range(self.axes):
+            cw, c = self._mix[1, k], int(self._mix[0, k])
+            if cw <= 0.0 or c < 0:
+                continue
+            s, cycle, phase = self._info[c, :3]
+            n = round(s)
+            u = (t + phase) * (s / cycle)
+            tab = self._noise[c, :n].astype(np.float64)
+            out[k] = (1.0 - self._mix[3, k]) * cw * loop_interp(tab[:, 0], u,
+                                                                slopes=tab[:, 1])
         return out
 
-    def args(self, t: NDArray) -> tuple:
-        return (self.coef, self.base, self.size, self.rate, self.off, self.gbase, self.gsize,
-                self.grate, self.goff, self.gmix, self.has_gust, self.common(t), self.pow2)
 
-
-def still_branch_args(nb: int) -> tuple:
-    """The branch kernel's drive arguments (before ``common`` and ``pow2``) for ``nb``
-    branches without sway: every read is zero."""
-    z = np.zeros((2, nb))
-    zi = np.zeros((2, nb), dtype=np.int64)
-    return (np.zeros((1, 4)), zi, zi + 1, z, z, np.zeros((2, 2, nb), dtype=np.int64),
-            np.ones(2, dtype=np.int64), np.zeros(2), z, np.zeros((2, 2, nb)),
-            np.zeros(2, dtype=np.bool_))
+def kernel_drives(packed: Any, *, still_branches: bool = False) -> dict[str, KernelDrives]:
+    """Every part's :class:`KernelDrives` of a float64 :class:`~leafwind.motion.PackedRig`
+    (``"leaf"``, ``"twig"``, and ``"flutter"`` when it has flutter), sharing one
+    coefficient table."""
+    coef = np.ascontiguousarray(packed.cubic_coeffs().reshape(-1, 4)) \
+        if packed.chan_info.shape[0] else None
+    out = {"twig": KernelDrives(packed, "twig", coef, still=still_branches)}
+    if packed.n_leaves:
+        out["leaf"] = KernelDrives(packed, "leaf", coef)
+    if packed.flutter_chan is not None:
+        out["flutter"] = KernelDrives(packed, "flutter", coef)
+    return out
 
 
 class WorldPoseEngine:
@@ -370,21 +406,34 @@ class WorldPoseEngine:
             if jit and self._kernels is None:
                 raise MotionError("jit=True needs numba (and LEAFWIND_NO_JIT unset)")
         if self._kernels is not None:
-            self._leaf_pack = _PackedDrives(lv.drives)
-            self._amp = np.ascontiguousarray(np.stack([lv.wx, lv.wy, lv.wr, lv.dx, lv.dy, lv.a]))
-            self._att12 = np.ascontiguousarray(self.att.T)  # (L, 12)
-            self._bidx = self.branch_index.astype(np.int64)
-            br = rig.branches
-            nb = len(br)
-            self._rest12 = np.ascontiguousarray(br.rest[:, :3, :].reshape(nb, 12))
-            self._parent = br.parent.astype(np.int64)
-            self._bamp = np.ascontiguousarray(br.amplitude.T)  # (2, B)
-            self._branch_pack = None if br.drives is None else _PackedDrives(br.drives)
-            if self.flutter is not None:
-                fs = self.flutter
-                self._fl_pack = _PackedDrives(fs.drives)
-                self._fl_amp = np.ascontiguousarray(
-                    np.stack([fs.pitch, fs.twist, fs.bend, fs.curl]))
+            from leafwind.motion.packed import pack_rig
+
+            pk = pack_rig(rig, dtype=np.float64)
+            #: The rig's float64 packing (:func:`leafwind.motion.pack_rig`) the compiled
+            #: kernels read, through :class:`KernelDrives` views (None on the numpy path).
+            self.packed = pk
+            drives = kernel_drives(pk, still_branches=rig.branches.drives is None)
+            self._leaf_drv = drives["leaf"]
+            self._branch_drv = drives["twig"]
+            self._fl_drv = drives.get("flutter")
+            amp, disp = pk.leaf_amp, pk.leaf_disp
+            self._amp = np.ascontiguousarray(
+                np.stack([amp[:, 0], amp[:, 1], amp[:, 2], disp[:, 0], disp[:, 1], amp[:, 3]]))
+            self._att12 = np.ascontiguousarray(pk.leaf_attachment.reshape(self.n, 12))
+            self._bidx = pk.twig_index[disp[:, 3].astype(np.int64)]
+            nb = pk.n_branches
+            self._rest12 = np.ascontiguousarray(pk.branch_rest.reshape(nb, 12))
+            self._parent = pk.branch_parent.astype(np.int64)
+            self._bamp = np.ascontiguousarray(pk.branch_sway[:, :2].T)  # (2, B)
+            if self._fl_drv is not None:
+                self._fl = (True, self._fl_drv.args, np.ascontiguousarray(pk.flutter_amp.T),
+                            np.ascontiguousarray(pk.flutter_chan[:, 3]), pk.flutter_lag,
+                            pk.flutter_step)
+            else:  # the kernel's flutter arguments, unread (types as with flutter)
+                self._fl = (False, self._leaf_drv.args, np.zeros((4, 1)), np.zeros(1), 0.0,
+                            0.0)
+        else:
+            self.packed = None
 
     @property
     def jit(self) -> bool:
@@ -400,14 +449,9 @@ class WorldPoseEngine:
                                            single=self.trig == "single"), 0, 2).swapaxes(0, 1))
         nb = self._parent.size
         out = np.empty((nb, t.size, 12))
-        if self._branch_pack is None:  # no sway: rest frames composed down the tree
-            z = np.zeros((2, nb))
-            args = (*still_branch_args(nb), np.zeros((2, t.size)), True)
-            amp = z
-        else:
-            amp = self._bamp
-            args = self._branch_pack.args(t)
-        self._kernels["branches"](t, *args, amp, self._rest12, self._parent, out)
+        drv = self._branch_drv
+        self._kernels["branches"](t, drv.args, drv.common(t), self._bamp, self._rest12,
+                                  self._parent, out)
         return out
 
     def world(self, times: ArrayLike, *, out: NDArray | None = None,
@@ -455,20 +499,33 @@ class WorldPoseEngine:
             out[...] = out @ self.flutter.mats(fl)
         return out
 
-    def _apply_flutter(self, lo: int, hi: int, t: NDArray, world: NDArray, io: int, fo: int,
-                       flutter: NDArray | None, bend: NDArray | None) -> None:
-        """``world ← world · F`` for leaves ``lo:hi`` (compiled), writing the flutter
-        angles and bend parameters when their outputs are given."""
-        if self.flutter is None:
+    def _run(self, t: NDArray, bw: NDArray, lo: int, hi: int, frame0: int, world: NDArray,
+             full: dict | None) -> None:
+        """The leaf kernel over leaves ``lo:hi`` (split over the worker threads), writing
+        ``world`` and, given ``full`` (the other outputs), every array."""
+        dt = world.dtype
+        d2 = np.zeros((1, 1, 2), dt)
+        d44 = np.zeros((1, 1, 4, 4), dt)
+        o = {"noise": np.zeros((1, 3, 1), dt), "angles": np.zeros((1, 1, 3), dt),
+             "displacement": d2, "local": d44, "base": d44, "flutter": d2, "bend": d2}
+        o.update({k: v for k, v in (full or {}).items() if v is not None})
+        has_base = full is not None and full.get("base") is not None
+        has_fout = (self._fl[0] and full is not None and full.get("flutter") is not None
+                    and full.get("bend") is not None)
+        drv = self._leaf_drv
+        args = (t, drv.args, drv.common(t), self._amp, self._att12, self._bidx, bw, *self._fl,
+                lo, int(frame0), full is not None, o["noise"], o["angles"], o["displacement"],
+                o["local"], world, has_base, o["base"], has_fout, o["flutter"], o["bend"])
+        kern = self._kernels["leaves"]  # type: ignore[index]
+        n = hi - lo
+        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
+        if parts <= 1:
+            kern(lo, hi, *args)
             return
-        pk = self._fl_pack
-        has_out = flutter is not None
-        fl = flutter if has_out else np.zeros((1, 1, 2))
-        bd = bend if has_out else np.zeros((1, 1, 2))
-        self._kernels["flutter"](lo, hi, t, pk.coef, pk.base, pk.size, pk.rate, pk.off,
-                                 pk.pow2, self._fl_amp, float(self.flutter.lag),
-                                 float(self.flutter.step), self.flutter.pivot, io, fo, world,
-                                 fl, bd, has_out)
+        edges = np.linspace(lo, hi, parts + 1).astype(np.int64)
+        with ThreadPoolExecutor(parts) as pool:
+            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
+                          range(parts)))
 
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:
@@ -483,21 +540,7 @@ class WorldPoseEngine:
             self._world_jit(t, tmp, np.asarray(bw))
             np.copyto(out, tmp)
             return out
-        args = (t, *self._leaf_pack.args(t), self._amp, self._att12, self._bidx, bw, out)
-        kern = self._kernels["leaves"]  # type: ignore[index]
-        n = self.n
-
-        def part(lo: int, hi: int) -> None:
-            kern(lo, hi, *args)
-            self._apply_flutter(lo, hi, t, out, 0, 0, None, None)
-
-        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
-        if parts <= 1:
-            part(0, n)
-            return out
-        edges = np.linspace(0, n, parts + 1).astype(np.int64)
-        with ThreadPoolExecutor(parts) as pool:
-            list(pool.map(lambda k: part(int(edges[k]), int(edges[k + 1])), range(parts)))
+        self._run(t, bw, 0, self.n, 0, out, None)
         return out
 
     def poses_into(self, times: ArrayLike, *, noise: NDArray, angles: NDArray,
@@ -514,7 +557,8 @@ class WorldPoseEngine:
         frames ``(B, T, 12)`` (rows 0-2), or uses ``branch`` given in that form.
         ``leaves=(lo, hi)``: only those leaves, into outputs of ``hi - lo`` rows.
         With flutter on (:attr:`flutter`), ``world`` includes it, and ``flutter`` and
-        ``bend`` (L, T', 2), if given, get the angles and the bend parameters.
+        ``bend`` (L, T', 2), if given (both or neither), get the angles and the bend
+        parameters.
 
         Compiled only (:attr:`jit`): one fused pass per leaf-frame, leaves split over the
         worker threads; :meth:`Rig.poses <leafwind.motion.Rig.poses>` with ``jit=False``
@@ -550,40 +594,13 @@ class WorldPoseEngine:
         if world.dtype not in (np.float64, np.float32):
             raise MotionError(param="world", value=str(world.dtype),
                               allowed="float64 or float32")
+        if (flutter is None) != (bend is None):
+            raise MotionError(param="bend" if bend is None else "flutter", value=None,
+                              allowed="given with " + ("flutter" if bend is None else "bend"))
         bw = self.branch_world(t) if branch is None else branch
-        if self.flutter is not None and world.dtype != np.float64:
-            # world · F in float64, then rounded once, as every other value.
-            given = {"noise": noise, "angles": angles, "displacement": displacement,
-                     "local": local, "world": world, "base": base, "flutter": flutter,
-                     "bend": bend}
-            tmp = {k: np.empty((a.shape[0], 3, t.size) if k == "noise"
-                               else (a.shape[0], t.size, *a.shape[2:]))
-                   for k, a in given.items() if a is not None}
-            self.poses_into(t, branch=bw, leaves=(lo, hi), **tmp)
-            f0 = int(frame0)
-            for k, a in tmp.items():
-                if k == "noise":
-                    given[k][:, :, f0:f1] = a
-                else:
-                    given[k][:, f0:f1] = a
-            return bw
-        has_base = base is not None
-        bases = base if has_base else np.zeros((1, 1, 4, 4), world.dtype)
-        args = (t, *self._leaf_pack.args(t), self._amp, self._att12, self._bidx, bw,
-                lo, int(frame0), noise, angles, displacement, local, world, has_base, bases)
-        kern = self._kernels["leaves_full"]
-
-        def part(a: int, b: int) -> None:
-            kern(a, b, *args)
-            self._apply_flutter(a, b, t, world, lo, int(frame0), flutter, bend)
-
-        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
-        if parts <= 1:
-            part(lo, hi)
-            return bw
-        edges = np.linspace(lo, hi, parts + 1).astype(np.int64)
-        with ThreadPoolExecutor(parts) as pool:
-            list(pool.map(lambda k: part(int(edges[k]), int(edges[k + 1])), range(parts)))
+        self._run(t, bw, lo, hi, int(frame0), world,
+                  {"noise": noise, "angles": angles, "displacement": displacement,
+                   "local": local, "base": base, "flutter": flutter, "bend": bend})
         return bw
 
     def _chunk(self, sl: slice, t: NDArray, bc: NDArray, commons: list, out: NDArray) -> None:

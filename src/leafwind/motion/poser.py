@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from leafwind.motion.engine import _PackedDrives, still_branch_args
+from leafwind.motion.engine import KernelDrives
 
 __all__ = ["BranchPoser"]
 
@@ -34,14 +34,14 @@ class BranchPoser:
         self._last: tuple[float, NDArray[np.float64]] | None = None
         if self._kernel is None:
             return
-        self._rest12 = np.ascontiguousarray(branches.rest[:, :3, :].reshape(nb, 12))
-        self._parent = np.ascontiguousarray(branches.parent, dtype=np.int64)
-        self._pack = None if branches.drives is None else _PackedDrives(branches.drives)
-        if self._pack is None:  # no sway: the kernel composes the rest frames
-            self._amp = np.zeros((2, nb))
-            self._still = still_branch_args(nb)
-        else:
-            self._amp = np.ascontiguousarray(np.asarray(branches.amplitude, np.float64).T)
+        from leafwind.motion.packed import pack_rig
+
+        pk = pack_rig(branches, dtype=np.float64)
+        self._rest12 = np.ascontiguousarray(pk.branch_rest.reshape(nb, 12))
+        self._parent = pk.branch_parent.astype(np.int64)
+        # No sway (no drives): still reads, and the kernel composes the rest frames.
+        self._drives = KernelDrives(pk, "twig", still=branches.drives is None)
+        self._amp = np.ascontiguousarray(pk.branch_sway[:, :2].T)
 
     @property
     def jit(self) -> bool:
@@ -65,11 +65,9 @@ class BranchPoser:
             out = np.empty((nb, 4, 4))
             out[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
             bw = np.empty((nb, 1, 12))
-            if self._pack is None:
-                args = (*self._still, np.zeros((2, 1)), True)
-            else:
-                args = self._pack.args(times)
-            self._kernel(times, *args, self._amp, self._rest12, self._parent, bw)
+            d = self._drives
+            self._kernel(times, d.args, d.common(times), self._amp, self._rest12,
+                         self._parent, bw)
             out[:, :3, :] = bw.reshape(nb, 3, 4)
         self._last = (t, out)
         return out
