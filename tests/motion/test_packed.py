@@ -137,3 +137,40 @@ def test_deterministic_and_bare_rig(canopy, packed):
     rigid = Scene(SceneConfig()).with_(motion={"flutter": 0.0, "bend": 0.0})
     single = pack_rig(rigid)   # one leaf, the paper's rigid motion: no flutter records
     assert single.flutter_chan is None and single.leaf_records().shape == (1, 30)
+
+
+def test_float64_form_branch_set_and_bad_input(canopy, packed):
+    from leafwind.errors import MotionError
+    from leafwind.motion import ChannelDrive, LeafSet, Rig
+
+    p64 = pack_rig(canopy, dtype="float64")
+    assert p64.dtype == np.float64 and packed.dtype == np.float32
+    rig = canopy.rig
+    # Unrounded: the channels' own tables and the drives' own offsets.
+    chans = noise_channels(rig)
+    for i, c in enumerate(chans):
+        assert np.array_equal(p64.noise[i, :c.table.size, 0], c.table)
+    assert np.array_equal(p64.leaf_offset[:, 0], rig.leaves.drives[0].offset)
+    # A branch set alone: its branch records as the whole rig's, no leaves.
+    b = pack_rig(rig.branches, dtype=np.float64)
+    assert b.n_leaves == 0 and b.leaf_amp.shape == (0, 4) and b.flutter_chan is None
+    assert b.n_branches == p64.n_branches
+    for name in ("branch_rest", "branch_offset", "branch_gust", "branch_parent"):
+        assert np.array_equal(getattr(b, name), getattr(p64, name)), name
+    np.testing.assert_array_equal(packed_drive(b, "twig", 1, T), packed_drive(p64, "twig", 1, T))
+    for bad in ("float16", None, "nonsense"):
+        with pytest.raises(MotionError) as e:
+            pack_rig(canopy, dtype=bad)
+        assert e.value.param == "dtype" and "float64" in str(e.value.allowed)
+    # Axes at different places in the gust field cannot share the packed gust record.
+    d = rig.leaves.drives
+    moved = ChannelDrive(d[1].bank, d[1].index, d[1].offset, gust=d[1].gust_lattice,
+                         gust_weight=d[1].gust_weight, delay=d[1].delay + 0.5,
+                         common=d[1].common, common_weight=d[1].common_weight,
+                         gust_node=d[1].gust_node, gust_frac=d[1].gust_frac)
+    lv = rig.leaves
+    odd = Rig(rig.branches, LeafSet(wx=lv.wx, wy=lv.wy, wr=lv.wr, dx=lv.dx, dy=lv.dy, a=lv.a,
+                                    drives=(d[0], moved, d[2])),
+              rig.branch_index, rig.attachment)
+    with pytest.raises(MotionError, match="gust field"):
+        pack_rig(odd)

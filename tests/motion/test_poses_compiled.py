@@ -54,6 +54,63 @@ def test_compiled_poses_equal_the_numpy_reference(name):
     np.testing.assert_allclose(sc.poses(t[:5]).world, ref.world[:, :5], atol=1e-12, rtol=0)
 
 
+def _variant(layout, flutter, gust):
+    sc = load_scene()
+    layout = {"twig": {"kind": "twig", "pairs": 3}, "tree": {"kind": "tree", "count": 40},
+              "default": None}[layout]
+    over = {} if layout is None else {"layout": layout}
+    if not flutter:
+        over["motion"] = {"flutter": 0.0, "bend": 0.0}
+    # gust_length inf: one travelling gust channel (K = 1); finite: a lattice, blended.
+    over["wind"] = {"gust_length": float("inf") if gust == "inf" else 0.03,
+                    "gustiness": 0.5}
+    return sc.with_(**over)
+
+
+@needs_jit
+@pytest.mark.parametrize("gust", ["finite", "inf"])
+@pytest.mark.parametrize("flutter", [True, False])
+@pytest.mark.parametrize("layout", ["default", "twig", "tree"])
+def test_engine_on_the_packed_rig_equals_the_reference(layout, flutter, gust):
+    """The compiled engine builds its kernel inputs from the rig's float64 packing (the
+    GPU's packing unrounded) and gives every array and the world pose of the numpy
+    reference, 1e-12."""
+    from leafwind.motion import pack_rig
+    from leafwind.motion.packed import packed_drive
+
+    sc = _variant(layout, flutter, gust)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rig = sc.rig
+    assert (rig.flutter is not None) == flutter
+    k = max(len(d.gust_lattice) for d in rig.leaves.drives)
+    assert rig.leaves.drives[0].gust_weight > 0
+    assert k == 1 if gust == "inf" else (k > 1 or layout == "twig")  # a twig spans no node
+    eng = WorldPoseEngine(rig)
+    pk = eng.packed
+    assert pk.dtype == np.float64
+    # The one packing: rounded to float32 it is the GPU's, byte for byte.
+    gpu = pack_rig(rig)
+    for name, a in vars(gpu).items():
+        if isinstance(a, np.ndarray):
+            b = getattr(pk, name)
+            b = b.astype(a.dtype) if b.dtype == np.float64 else b
+            assert a.tobytes() == b.tobytes(), name
+    # Unrounded, its drives are ChannelDrive's own.
+    t = np.concatenate([[-2.5], sc.times()[:12], [41.7]])
+    for axis, d in enumerate(rig.leaves.drives):
+        np.testing.assert_allclose(packed_drive(pk, "leaf", axis, t), d(t), atol=1e-12,
+                                   rtol=0)
+    ref = rig.poses(t, jit=False)
+    fast = rig.poses(t)
+    for f in FIELDS + (("flutter", "bend") if flutter else ()):
+        np.testing.assert_allclose(getattr(fast, f), getattr(ref, f), atol=1e-12, rtol=0,
+                                   err_msg=f)
+    if not flutter:
+        assert fast.flutter is None and ref.flutter is None
+    np.testing.assert_allclose(eng.world(t), ref.world, atol=1e-12, rtol=0)
+
+
 @needs_jit
 def test_poses_file_arrays_equal_the_reference_in_blocks(monkeypatch):
     import leafwind.scene.poses_file as pf
