@@ -117,14 +117,22 @@ def test_poses_file_arrays_equal_the_reference_in_blocks(monkeypatch):
 
     sc = _scenes()["canopy"]
     t = sc.times()[:37]
-    monkeypatch.setattr(pf, "BLOCK_LEAF_FRAMES", 200 * 5)  # 5 frames a block: 8 blocks
+    monkeypatch.setattr(pf, "JIT_BLOCK_LEAF_FRAMES", 27 * 37)  # 27 leaves a block: 8 blocks
     seen = []
     arrays = poses_arrays(sc, t, progress=lambda d, n: seen.append((d, n)))
-    assert seen[-1] == (37, 37) and len(seen) == 8
+    assert seen == [(min(200, 27 * (k + 1)) * 37, 200 * 37) for k in range(8)]
     ref = sc.rig.poses(t, jit=False)
     for k in POSES_ARRAYS[1:]:
         np.testing.assert_allclose(arrays[k], getattr(ref, k), atol=1e-12, rtol=0, err_msg=k)
     np.testing.assert_allclose(arrays["branch_world"], ref.branch, atol=1e-12, rtol=0)
+    # The numpy path fills blocks of frames (5 a block: 8 blocks), to the same arrays.
+    monkeypatch.setattr(pf, "BLOCK_LEAF_FRAMES", 200 * 5)
+    monkeypatch.setattr(type(sc.rig), "_engine", lambda self: WorldPoseEngine(self, jit=False))
+    seen.clear()
+    slow = poses_arrays(sc, t, progress=lambda d, n: seen.append((d, n)))
+    assert seen[-1] == (200 * 37, 200 * 37) and len(seen) == 8
+    for k in (*POSES_ARRAYS[1:], "branch_world"):
+        np.testing.assert_allclose(slow[k], arrays[k], atol=1e-12, rtol=0, err_msg=k)
 
 
 @needs_jit

@@ -69,6 +69,10 @@ BRANCH_ARRAY = "branch_world"
 #: arrays of the file, which are filled block by block.
 BLOCK_LEAF_FRAMES = 1 << 16
 
+#: Leaf-frames of one call of the compiled pass in :func:`poses_arrays` (whole leaves,
+#: written in place: no working memory, only the steps of ``progress``).
+JIT_BLOCK_LEAF_FRAMES = 1 << 20
+
 
 #: The ``dtype`` choices of the motion arrays (``world local noise angles displacement``).
 POSES_DTYPES = ("float64", "float32")
@@ -79,10 +83,12 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
                  dtype: str = "float64") -> dict[str, np.ndarray]:
     """The arrays of ``poses.npz`` for ``scene`` at ``times`` (default: every frame).
 
-    The arrays are allocated once and filled a block of frames at a time
-    (:data:`BLOCK_LEAF_FRAMES` leaf-frames), so the peak is the file's arrays (352 bytes
-    per leaf-frame, 176 in float32) plus a bounded block; ``progress(done, total)`` is
-    called after each block with the frames done.
+    The arrays are allocated once and filled a block at a time, so the peak is the file's
+    arrays (352 bytes per leaf-frame, 176 in float32) plus a bounded block: the compiled
+    pass writes straight into them, a block of whole leaves at a time
+    (:data:`JIT_BLOCK_LEAF_FRAMES` leaf-frames; each block one contiguous run of every
+    array), the numpy path a block of frames (:data:`BLOCK_LEAF_FRAMES`).
+    ``progress(done, total)`` is called after each block with the leaf-frames done.
 
     ``branch_world`` (B, T, 4, 4) is :attr:`Poses.branch <leafwind.motion.Poses>`, in
     ``dtype`` too.
@@ -114,27 +120,34 @@ def poses_arrays(scene: Any, times: np.ndarray | None = None, *,
         keys = POSES_ARRAYS[1:6]
     else:
         keys = POSES_ARRAYS[1:]
-    step = max(1, BLOCK_LEAF_FRAMES // max(1, n_l))
     eng = scene.rig._engine()
+    if eng.jit:  # straight into the file's arrays, no block copies
+        bw = eng.branch_world(t)
+        bw_out[..., :3, :] = bw.reshape(n_b, t.size, 3, 4)
+        rows = max(1, JIT_BLOCK_LEAF_FRAMES // max(1, t.size))
+        for lo in range(0, n_l, rows):
+            hi = min(n_l, lo + rows)
+            eng.poses_into(t, branch=bw, leaves=(lo, hi), **{k: out[k][lo:hi] for k in keys})
+            if progress is not None:
+                progress(hi * t.size, n_l * t.size)
+        out.update(scene.parameters())
+        return out
+    step = max(1, BLOCK_LEAF_FRAMES // max(1, n_l))
     for lo in range(0, t.size, step):
         sl = slice(lo, min(t.size, lo + step))
-        if eng.jit:  # straight into the file's arrays, no block copies
-            bw = eng.poses_into(t[sl], frame0=lo, **{k: out[k] for k in keys})
-            bw_out[:, sl, :3, :] = bw.reshape(n_b, -1, 3, 4)
-        else:
-            p = scene.poses(t[sl])
-            bw_out[:, sl] = p.branch
-            out["world"][:, sl] = p.world
-            out["local"][:, sl] = p.local
-            out["noise"][:, :, sl] = p.noise
-            out["angles"][:, sl] = p.angles
-            out["displacement"][:, sl] = p.displacement
-            if p.flutter is not None:
-                out["flutter"][:, sl] = p.flutter
-                out["bend"][:, sl] = p.bend
-            del p
+        p = scene.poses(t[sl])
+        bw_out[:, sl] = p.branch
+        out["world"][:, sl] = p.world
+        out["local"][:, sl] = p.local
+        out["noise"][:, :, sl] = p.noise
+        out["angles"][:, sl] = p.angles
+        out["displacement"][:, sl] = p.displacement
+        if p.flutter is not None:
+            out["flutter"][:, sl] = p.flutter
+            out["bend"][:, sl] = p.bend
+        del p
         if progress is not None:
-            progress(sl.stop, t.size)
+            progress(sl.stop * n_l, t.size * n_l)
     out.update(scene.parameters())
     return out
 
@@ -231,8 +244,8 @@ def stream_poses(scene: Any, path: str | os.PathLike[str], times: np.ndarray | N
     shapes = _member_shapes(n_l, n_t, n_b)
     keys = POSES_ARRAYS[1:6] if scene.rig.flutter is None else POSES_ARRAYS[1:]
     eng = scene.rig._engine()
-    # Tiles: leaves outer, frames inner; whole rows of frames when one leaf's fit.
-    # (every branch's frames are computed for each tile's frames: at most a tile of them)
+    # Tiles: frames outer, leaves inner; whole rows of frames when one leaf's fit.
+    # (every branch's frames are computed once per block of frames: at most a tile of them)
     nf = max(1, min(n_t, tile // max(1, n_b)))
     nl = max(1, tile // nf) if eng.jit else n_l  # the numpy path computes every leaf
     if not eng.jit:
@@ -262,19 +275,20 @@ def stream_poses(scene: Any, path: str | os.PathLike[str], times: np.ndarray | N
                 # sized now (sparse): arrays not computed (rigid flutter, bend) read zeros
                 files[k].truncate(len(h) + int(np.prod(shape, dtype=np.int64)) * dt.itemsize)
             done = 0
-            for lo in range(0, max(n_l, 1), nl):
-                hi = min(n_l, lo + nl)
-                for f0 in range(0, n_t, nf):
-                    f1 = min(n_t, f0 + nf)
-                    ts = t[f0:f1]
+            for f0 in range(0, n_t, nf):
+                f1 = min(n_t, f0 + nf)
+                ts = t[f0:f1]
+                # A block of frames' branch frames, once for all its tiles of leaves.
+                bw_block = eng.branch_world(ts) if eng.jit else None
+                for lo in range(0, max(n_l, 1), nl):
+                    hi = min(n_l, lo + nl)
                     if eng.jit:
                         buf = {k: np.empty((hi - lo, 3, f1 - f0) if k == "noise"
                                            else (hi - lo, f1 - f0, *shapes[k][0][2:]), dt)
                                for k in keys}
-                        bw = eng.branch_world(ts)
                         if hi > lo:
-                            eng.poses_into(ts, branch=bw, leaves=(lo, hi), **buf)
-                        bw = bw.reshape(n_b, -1, 3, 4)
+                            eng.poses_into(ts, branch=bw_block, leaves=(lo, hi), **buf)
+                        bw = bw_block.reshape(n_b, -1, 3, 4)
                     else:
                         p = scene.poses(ts)
                         buf = {"world": p.world, "local": p.local, "noise": p.noise,
