@@ -292,20 +292,22 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
                 sy_, cy_ = sn[jj], cs[jj]
                 sx_, cx_ = sn[blk + jj], cs[blk + jj]
                 sr_, cr_ = sn[2 * blk + jj], cs[2 * blk + jj]
-                sysx = sy_ * sx_
-                cysx = cy_ * sx_
-                l00 = sysx * sr_ + cy_ * cr_
-                l01 = sysx * cr_ - cy_ * sr_
-                l02 = sy_ * cx_
-                l10 = cx_ * sr_
-                l11 = cx_ * cr_
-                l12 = -sx_
-                l20 = cysx * sr_ - sy_ * cr_
-                l21 = cysx * cr_ + sy_ * sr_
-                l22 = cy_ * cx_
                 l03 = dsp[jj]
                 l13 = dsp[blk + jj]
                 if full:
+                    # local entry by entry (mat_leaf_local), stored; world = base · local
+                    sysx = sy_ * sx_
+                    cysx = cy_ * sx_
+                    r00 = sysx * sr_ + cy_ * cr_
+                    r01 = sysx * cr_ - cy_ * sr_
+                    r02 = sy_ * cx_
+                    r10 = cx_ * sr_
+                    r11 = cx_ * cr_
+                    r12 = -sx_
+                    r20 = cysx * sr_ - sy_ * cr_
+                    r21 = cysx * cr_ + sy_ * sr_
+                    r22 = cy_ * cx_
+                    r03, r13, r23 = l03, l13, 0.0
                     nz = noise[row]
                     nz[0, g] = nbuf[jj]
                     nz[1, g] = nbuf[blk + jj]
@@ -318,32 +320,61 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
                     di[0] = l03
                     di[1] = l13
                     w = local[row, g]
-                    w[0, 0], w[0, 1], w[0, 2], w[0, 3] = l00, l01, l02, l03
-                    w[1, 0], w[1, 1], w[1, 2], w[1, 3] = l10, l11, l12, l13
-                    w[2, 0], w[2, 1], w[2, 2], w[2, 3] = l20, l21, l22, 0.0
+                    w[0, 0], w[0, 1], w[0, 2], w[0, 3] = r00, r01, r02, r03
+                    w[1, 0], w[1, 1], w[1, 2], w[1, 3] = r10, r11, r12, r13
+                    w[2, 0], w[2, 1], w[2, 2], w[2, 3] = r20, r21, r22, 0.0
                     w[3, 0], w[3, 1], w[3, 2], w[3, 3] = 0.0, 0.0, 0.0, 1.0
+                else:
+                    # attachment · T(SX, SY, 0) · R_Y · R_X · R_Z by columns (R_Y mixes
+                    # z, x; R_X y, z; R_Z x, y); world = branch · that
+                    m00 = a00 * cy_ - a02 * sy_
+                    m02 = a02 * cy_ + a00 * sy_
+                    m10 = a10 * cy_ - a12 * sy_
+                    m12 = a12 * cy_ + a10 * sy_
+                    m20 = a20 * cy_ - a22 * sy_
+                    m22 = a22 * cy_ + a20 * sy_
+                    m01 = a01 * cx_ + m02 * sx_
+                    r02 = m02 * cx_ - a01 * sx_
+                    m11 = a11 * cx_ + m12 * sx_
+                    r12 = m12 * cx_ - a11 * sx_
+                    m21 = a21 * cx_ + m22 * sx_
+                    r22 = m22 * cx_ - a21 * sx_
+                    r00 = m00 * cr_ + m01 * sr_
+                    r01 = m01 * cr_ - m00 * sr_
+                    r10 = m10 * cr_ + m11 * sr_
+                    r11 = m11 * cr_ - m10 * sr_
+                    r20 = m20 * cr_ + m21 * sr_
+                    r21 = m21 * cr_ - m20 * sr_
+                    r03 = a00 * l03 + a01 * l13 + a03
+                    r13 = a10 * l03 + a11 * l13 + a13
+                    r23 = a20 * l03 + a21 * l13 + a23
                 # F (flutter.mat_flutter): R_X(χ) · R_Z(ψ) about the pivot on the midrib.
-                fsx, fcx = sn[3 * blk + jj], cs[3 * blk + jj]
-                fsz, fcz = sn[4 * blk + jj], cs[4 * blk + jj]
-                f10, f11 = fcx * fsz, fcx * fcz
-                f20, f21 = fsx * fsz, fsx * fcz
-                t1 = fsx * pv
-                t2 = pv * (1.0 - fcx)
+                fsx = fcx = fsz = fcz = f10 = f11 = f20 = f21 = t1 = t2 = 0.0
+                if fl_on:
+                    fsx, fcx = sn[3 * blk + jj], cs[3 * blk + jj]
+                    fsz, fcz = sn[4 * blk + jj], cs[4 * blk + jj]
+                    f10, f11 = fcx * fsz, fcx * fcz
+                    f20, f21 = fsx * fsz, fsx * fcz
+                    t1 = fsx * pv
+                    t2 = pv * (1.0 - fcx)
                 q = bb[ff]
                 o = wo[g]
                 for r in range(3):
                     q0, q1, q2, q3 = q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]
-                    b0 = q0 * a00 + q1 * a10 + q2 * a20
-                    b1 = q0 * a01 + q1 * a11 + q2 * a21
-                    b2 = q0 * a02 + q1 * a12 + q2 * a22
-                    b3 = q0 * a03 + q1 * a13 + q2 * a23 + q3
-                    if has_base:
-                        e = bases[row, g]
-                        e[r, 0], e[r, 1], e[r, 2], e[r, 3] = b0, b1, b2, b3
-                    w0 = b0 * l00 + b1 * l10 + b2 * l20
-                    w1 = b0 * l01 + b1 * l11 + b2 * l21
-                    w2 = b0 * l02 + b1 * l12 + b2 * l22
-                    w3 = b0 * l03 + b1 * l13 + b3
+                    if full:  # the left factor: base = branch · attachment
+                        b0 = q0 * a00 + q1 * a10 + q2 * a20
+                        b1 = q0 * a01 + q1 * a11 + q2 * a21
+                        b2 = q0 * a02 + q1 * a12 + q2 * a22
+                        b3 = q0 * a03 + q1 * a13 + q2 * a23 + q3
+                        if has_base:
+                            e = bases[row, g]
+                            e[r, 0], e[r, 1], e[r, 2], e[r, 3] = b0, b1, b2, b3
+                    else:  # the branch
+                        b0, b1, b2, b3 = q0, q1, q2, q3
+                    w0 = b0 * r00 + b1 * r10 + b2 * r20
+                    w1 = b0 * r01 + b1 * r11 + b2 * r21
+                    w2 = b0 * r02 + b1 * r12 + b2 * r22
+                    w3 = b0 * r03 + b1 * r13 + b2 * r23 + b3
                     if fl_on:
                         o[r, 0] = w0 * fcz + w1 * f10 + w2 * f20
                         o[r, 1] = w1 * f11 + w2 * f21 - w0 * fsz
