@@ -110,6 +110,21 @@ def _sincos_block(x, s, c, m):  # pragma: no cover - compiled by numba
         c[j] = -c0 if (q == 1.0) | (q == 2.0) else c0
 
 
+def _rot_yx(a00, a01, a02, a10, a11, a12, a20, a21, a22, sy, cy, sx,
+            cx):  # pragma: no cover - compiled by numba
+    """``a · R_Y(θY) · R_X(θX)`` of a 3×3 ``a`` (row-major), by columns: R_Y mixes z and
+    x (+z towards +x), then R_X mixes y and z; given the angles' sin and cos."""
+    m00 = a00 * cy - a02 * sy
+    m02 = a02 * cy + a00 * sy
+    m10 = a10 * cy - a12 * sy
+    m12 = a12 * cy + a10 * sy
+    m20 = a20 * cy - a22 * sy
+    m22 = a22 * cy + a20 * sy
+    return (m00, a01 * cx + m02 * sx, m02 * cx - a01 * sx,
+            m10, a11 * cx + m12 * sx, m12 * cx - a11 * sx,
+            m20, a21 * cx + m22 * sx, m22 * cx - a21 * sx)
+
+
 def _advance(i, f, m, nt):  # pragma: no cover - compiled by numba
     """The (element, frame) pair ``m`` pairs after ``(i, f)``, frames innermost."""
     f += m
@@ -327,18 +342,8 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
                 else:
                     # attachment · T(SX, SY, 0) · R_Y · R_X · R_Z by columns (R_Y mixes
                     # z, x; R_X y, z; R_Z x, y); world = branch · that
-                    m00 = a00 * cy_ - a02 * sy_
-                    m02 = a02 * cy_ + a00 * sy_
-                    m10 = a10 * cy_ - a12 * sy_
-                    m12 = a12 * cy_ + a10 * sy_
-                    m20 = a20 * cy_ - a22 * sy_
-                    m22 = a22 * cy_ + a20 * sy_
-                    m01 = a01 * cx_ + m02 * sx_
-                    r02 = m02 * cx_ - a01 * sx_
-                    m11 = a11 * cx_ + m12 * sx_
-                    r12 = m12 * cx_ - a11 * sx_
-                    m21 = a21 * cx_ + m22 * sx_
-                    r22 = m22 * cx_ - a21 * sx_
+                    m00, m01, r02, m10, m11, r12, m20, m21, r22 = _rot_yx(
+                        a00, a01, a02, a10, a11, a12, a20, a21, a22, sy_, cy_, sx_, cx_)
                     r00 = m00 * cr_ + m01 * sr_
                     r01 = m01 * cr_ - m00 * sr_
                     r10 = m10 * cr_ + m11 * sr_
@@ -447,18 +452,8 @@ def _branches(times, drv, common, amp, rest, parent, out):  # pragma: no cover -
                 jj = j + ff - f
                 sy_, cy_ = sn[jj], cs[jj]
                 sx_, cx_ = sn[blk + jj], cs[blk + jj]
-                m00 = a00 * cy_ - a02 * sy_
-                m02 = a02 * cy_ + a00 * sy_
-                m10 = a10 * cy_ - a12 * sy_
-                m12 = a12 * cy_ + a10 * sy_
-                m20 = a20 * cy_ - a22 * sy_
-                m22 = a22 * cy_ + a20 * sy_
-                m01 = a01 * cx_ + m02 * sx_
-                m02 = m02 * cx_ - a01 * sx_
-                m11 = a11 * cx_ + m12 * sx_
-                m12 = m12 * cx_ - a11 * sx_
-                m21 = a21 * cx_ + m22 * sx_
-                m22 = m22 * cx_ - a21 * sx_
+                m00, m01, m02, m10, m11, m12, m20, m21, m22 = _rot_yx(
+                    a00, a01, a02, a10, a11, a12, a20, a21, a22, sy_, cy_, sx_, cx_)
                 o = out[i, ff]
                 if p < 0:
                     o[0], o[1], o[2], o[3] = m00, m01, m02, a03
@@ -571,7 +566,7 @@ def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
 _HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_gust": _gust,
             "_sincos_block": _sincos_block, "_quat": _quat, "_advance": _advance,
             "_drive_block": _drive_block, "_angles_block": _angles_block,
-            "_flutter_block": _flutter_block}
+            "_flutter_block": _flutter_block, "_rot_yx": _rot_yx}
 def _build(numba):
     opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the
