@@ -207,10 +207,11 @@ def _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk):  # pragma: no cover 
             i += 1
 
 
-def _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, fbd, blk,
+def _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, row0, fbd, blk,
                    has_out):  # pragma: no cover - compiled by numba
     """:class:`leafwind.motion.flutter.FlutterSet`'s angles for the block: χ and ψ into
-    ``ang`` rows 3 and 4, and (if ``has_out``) bend and curl into ``fbd`` rows 0 and 1.
+    ``ang`` rows ``row0`` and ``row0 + 1`` (of ``blk``), and (if ``has_out``) bend and
+    curl into ``fbd`` rows 0 and 1.
     Drives 0 pitch, 1 twist, 2 curl (own channels only); ``famp`` (4, L): P, Q, B, C.
     Pitch and twist read their drive's increment over ``step`` s, ``(N(t) − N(t − step))
     / 2``; the bend is the pitch band ``lag`` s late."""
@@ -229,10 +230,10 @@ def _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, fbd, blk,
         for ff in range(f, fe):
             jj = j + ff - f
             t = times[ff]
-            ang[3 * blk + jj] = p * (0.5 * (
+            ang[row0 * blk + jj] = p * (0.5 * (
                 _cubic(coef, b0, z0 - 1, z0, pow2, t * r0 + o0)
                 - _cubic(coef, b0, z0 - 1, z0, pow2, (t - step) * r0 + o0)))
-            ang[4 * blk + jj] = q * (0.5 * (
+            ang[(row0 + 1) * blk + jj] = q * (0.5 * (
                 _cubic(coef, b1, z1 - 1, z1, pow2, t * r1 + o1)
                 - _cubic(coef, b1, z1 - 1, z1, pow2, (t - step) * r1 + o1)))
             if has_out:
@@ -287,7 +288,8 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
         _drive_block(drv, common, times, i0, f0, m, nbuf, blk)
         _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk)
         if fl_on:
-            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, fbd, blk, has_fout)
+            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, 3, fbd, blk,
+                           has_fout)
         _sincos_block(ang, sn, cs, nang)
         i = i0
         f = f0
@@ -398,6 +400,56 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
                     bo[0], bo[1] = fbd[jj], fbd[blk + jj]
             j += fe - f
             f = fe
+            if f == nt:
+                f = 0
+                i += 1
+        i0, f0 = _advance(i0, f0, m, nt)
+        done += m
+
+
+def _flutter(lo, hi, times, fdrv, famp, fpiv, lag, step, io, fo, world, fl_out, bd_out,
+             has_out):  # pragma: no cover - compiled by numba
+    """``world ← world · F`` for leaves ``lo:hi`` (rows ``i - io``, frames ``fo + f`` of
+    ``world`` (L', T', 4, 4)): the flutter alone, on matrices computed elsewhere (the
+    exporters' lamina key, ``local · F``); the angles and (bend, curl) into ``fl_out`` and
+    ``bd_out`` (L', T', 2) if ``has_out``. The same blocks and helpers as :func:`_leaves`.
+    """
+    nt = times.size
+    blk = _BLK
+    ang = np.zeros(2 * blk)
+    sn = np.zeros(2 * blk)
+    cs = np.zeros(2 * blk)
+    fbd = np.zeros(2 * blk)
+    total = (hi - lo) * nt
+    i0 = lo
+    f0 = 0
+    done = 0
+    while done < total:
+        m = min(blk, total - done)
+        _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, 0, fbd, blk, has_out)
+        _sincos_block(ang, sn, cs, 2 * blk)
+        i = i0
+        f = f0
+        for jj in range(m):
+            sx, cx = sn[jj], cs[jj]
+            sz, cz = sn[blk + jj], cs[blk + jj]
+            pv = fpiv[i]
+            f10, f11 = cx * sz, cx * cz
+            f20, f21 = sx * sz, sx * cz
+            t1 = sx * pv
+            t2 = pv * (1.0 - cx)
+            g = fo + f
+            w = world[i - io, g]
+            for r in range(3):
+                q0, q1, q2 = w[r, 0], w[r, 1], w[r, 2]
+                w[r, 0] = q0 * cz + q1 * f10 + q2 * f20
+                w[r, 1] = q1 * f11 + q2 * f21 - q0 * sz
+                w[r, 2] = q2 * cx - q1 * sx
+                w[r, 3] = w[r, 3] + q1 * t1 + q2 * t2
+            if has_out:
+                fl_out[i - io, g, 0], fl_out[i - io, g, 1] = ang[jj], ang[blk + jj]
+                bd_out[i - io, g, 0], bd_out[i - io, g, 1] = fbd[jj], fbd[blk + jj]
+            f += 1
             if f == nt:
                 f = 0
                 i += 1
@@ -579,6 +631,7 @@ def _build(numba):
         "leaf_tracks": numba.njit(**opts)(_leaf_tracks),
         "quats": numba.njit(**opts)(_quats),
         "branches": numba.njit(**opts)(_branches),
+        "flutter": numba.njit(**opts)(_flutter),
         "sincos": numba.njit(**opts)(_sincos_array),
     }
 

@@ -527,6 +527,22 @@ class WorldPoseEngine:
             list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
                           range(parts)))
 
+    def _apply_flutter(self, lo: int, hi: int, t: NDArray, world: NDArray, io: int, fo: int,
+                       flutter: NDArray | None, bend: NDArray | None) -> None:
+        """``world ← world · F`` for leaves ``lo:hi`` (rows ``i - io``, frames ``fo :``),
+        compiled, on matrices computed elsewhere (the exporters' lamina key ``local · F``),
+        writing the flutter angles and bend parameters when both outputs are given; a
+        no-op without flutter."""
+        if self.flutter is None:
+            return
+        has_out = flutter is not None and bend is not None
+        d2 = np.zeros((1, 1, 2), world.dtype)
+        _, fdrv, famp, fpiv, lag, step = self._fl
+        self._kernels["flutter"](int(lo), int(hi), np.asarray(t, dtype=np.float64), fdrv,
+                                 famp, fpiv, lag, step, int(io), int(fo), world,
+                                 flutter if has_out else d2, bend if has_out else d2,
+                                 has_out)
+
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:
             bw = self.branch_world(t)
