@@ -2,7 +2,8 @@
 
 pygltflib holds the document (nodes, meshes, materials, animations; entries that come by the
 thousand, such as accessors, buffer views and a baked scene's nodes, may be
-:class:`JsonDict` s, written as they are); this module owns the bytes: every array goes
+:class:`JsonDict` s, written as they are, or JSON text in a :class:`JsonList`, filled from
+a template by :func:`json_entries`); this module owns the bytes: every array goes
 into its own 4-byte aligned buffer view of one buffer, with the accessor's ``min``/``max``
 computed from the values exactly as stored (float32), as the Khronos validator demands.
 Images are kept aside until the end, so the same document can become a single ``.glb``
@@ -23,7 +24,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import itertools
 import json
+import operator
 import os
 import re
 import struct
@@ -38,8 +41,8 @@ from numpy.typing import ArrayLike, NDArray
 from leafwind._budget import GLB_MAX_BYTES
 from leafwind.errors import ExportError
 
-__all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker", "JsonDict", "remove_old_sides",
-           "side_name", "side_name_pattern"]
+__all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker", "JsonDict", "JsonList",
+           "json_entries", "remove_old_sides", "side_name", "side_name_pattern"]
 
 #: Hex digits of SHA-256 in a side file's name: 48 bits, so two versions of one export
 #: in a folder never share a name by chance.
@@ -83,20 +86,111 @@ class JsonDict(dict):
     __slots__ = ()
 
 
+class JsonList(list):
+    """A document list (accessors, buffer views, nodes, samplers, channels) whose ``str``
+    entries are JSON text, each one whole entry (:func:`json_entries`), written as it is;
+    its other entries are pygltflib objects or :class:`JsonDict` s, as in any list.
+
+    The text is what :func:`_plain` and ``json.dumps`` would write for the entry (keys in
+    pygltflib's order, compact separators, floats as ``repr``), so the bytes are the same;
+    filling a template from numpy columns costs a fraction of building and encoding dicts.
+    """
+
+    __slots__ = ()
+
+
+#: Between entries while a template is filled: no template or value contains it.
+_ENTRY_SEP = "\x1e"
+
+
+def json_entries(template: str, n: int, *columns: Any) -> list[str]:
+    """``n`` JSON entries, ``template % row`` for each row of ``columns``.
+
+    Parameters
+    ----------
+    template : str
+        One entry's JSON with ``%d`` (int), ``%r`` (float, written as ``json.dumps``
+        writes it) or ``%s`` (text already in JSON) fields, one per column, in order.
+    n : int
+        Entries.
+    columns : sequence of length n
+        Python ints, floats or str, or numpy arrays (converted with ``tolist``; floats
+        must be finite, as JSON has no NaN).
+
+    Returns
+    -------
+    list of str
+        The entries' text, for a :class:`JsonList`.
+    """
+    if n <= 0:
+        return []
+    k = len(columns)
+    values: list[Any] = [None] * (n * k)
+    for j, col in enumerate(columns):
+        if isinstance(col, np.ndarray):
+            if col.dtype.kind == "f" and not np.isfinite(col).all():
+                raise ExportError("accessor values must be finite")
+            col = col.tolist()
+        if len(col) != n:
+            raise ExportError(f"json_entries: column {j} has {len(col)} values, not {n}")
+        values[j::k] = col
+    # One format call and one split for all n entries: a fraction of the cost of n calls.
+    text = ((template + _ENTRY_SEP) * n) % tuple(values)
+    out = text.split(_ENTRY_SEP)
+    out.pop()
+    return out
+
+
 _WRITTEN = _SCALARS | {JsonDict}  # written as they are
 
+#: Where a JsonList's text goes in the document's JSON (:meth:`GltfPacker._json`).
+_RAW_TOKEN = "\x00leafwind-json-%d\x00"
+_RAW_FOUND = re.compile(r'"\\u0000leafwind-json-(\d+)\\u0000"')
 
-def _plain(obj: Any) -> Any:
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
+
+
+def _json_list(obj: JsonList, raw: list[str] | None) -> Any:
+    """A JsonList's entries as one JSON text (``raw`` given: stored there, and a token for
+    it returned), or as plain values (``raw`` None: the text parsed, for comparisons)."""
+    if raw is None:
+        return [json.loads(v) if type(v) is str else _plain(v) for v in obj]
+    # The entries that are not text (map and compress: no Python call per entry), each
+    # run of them written by json.dumps at once.
+    others = list(itertools.compress(range(len(obj)),
+                                     map(operator.is_not, map(type, obj), itertools.repeat(str))))
+    parts: list[Any] = obj
+    if others:
+        parts, done = [], 0
+        edges = [0, *(k + 1 for k in range(len(others) - 1) if others[k + 1] != others[k] + 1),
+                 len(others)]
+        for a, b in itertools.pairwise(edges):
+            lo, hi = others[a], others[b - 1] + 1
+            parts += obj[done:lo]
+            parts.append(_dumps(_plain(obj[lo:hi]))[1:-1])
+            done = hi
+        parts += obj[done:]
+    raw.append("[" + ",".join(parts) + "]")
+    return _RAW_TOKEN % (len(raw) - 1)
+
+
+def _plain(obj: Any, raw: list[str] | None = None) -> Any:
     """pygltflib objects → JSON-ready dicts and lists, dropping None, [] and {}.
 
     Dispatch is by exact type, scalars first (most values of a baked scene's 10^5 objects
-    are ints and floats), each dataclass's field names cached once per type.
+    are ints and floats), each dataclass's field names cached once per type. A
+    :class:`JsonList` becomes a token of its text kept in ``raw`` (given), else its
+    entries parsed.
     """
     t = type(obj)
     if t in _WRITTEN:
         return obj
     if t is list or t is tuple:
-        return [v if type(v) in _WRITTEN else _plain(v) for v in obj]
+        return [v if type(v) in _WRITTEN else _plain(v, raw) for v in obj]
+    if t is JsonList:
+        return _json_list(obj, raw)
     if t is dict:
         items: Any = obj.items()
     else:
@@ -109,7 +203,7 @@ def _plain(obj: Any) -> Any:
         elif isinstance(obj, np.generic):
             return obj.item()
         elif isinstance(obj, list | tuple):
-            return [_plain(v) for v in obj]
+            return [_plain(v, raw) for v in obj]
         elif isinstance(obj, dict):
             items = obj.items()
         elif hasattr(obj, "__dict__"):  # pygltflib.Attributes: a plain class, custom keys
@@ -125,7 +219,7 @@ def _plain(obj: Any) -> Any:
             continue
         if isinstance(v, list | dict) and not v:
             continue
-        v = _plain(v)
+        v = _plain(v, raw)
         if isinstance(v, list | dict) and not v:
             continue
         out[k] = v
@@ -149,6 +243,8 @@ class GltfPacker:
 
     def __init__(self, generator: str = "leafwind") -> None:
         self.doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator=generator))
+        self.doc.accessors = JsonList()
+        self.doc.bufferViews = JsonList()
         self._blobs: list[bytes] = []
         self._size = 0
         self._images: list[tuple[int, bytes, str]] = []  # (image index, png, name)
@@ -257,14 +353,13 @@ class GltfPacker:
         offsets = self._size + np.cumsum(lengths) - lengths
         self._blobs.append(v.tobytes())
         self._size += 4 * v.size
-        # JsonDicts in pygltflib's field order, as add_view and add_accessor write them.
-        self.doc.bufferViews += [JsonDict(buffer=0, byteOffset=o, byteLength=length)
-                                 for o, length in zip(offsets.tolist(), lengths.tolist(),
-                                                      strict=True)]
-        self.doc.accessors += [JsonDict(bufferView=view0 + i, byteOffset=0, componentType=5126,
-                                        normalized=False, count=c, type=_TYPE[w])
-                               for i, (c, w) in enumerate(zip(n.tolist(), k.tolist(),
-                                                              strict=True))]
+        # The JSON of add_view's and add_accessor's JsonDicts (pygltflib's field order).
+        self.doc.bufferViews += json_entries('{"buffer":0,"byteOffset":%d,"byteLength":%d}',
+                                             n.size, offsets, lengths)
+        self.doc.accessors += json_entries(
+            '{"bufferView":%d,"byteOffset":0,"componentType":5126,"normalized":false,'
+            '"count":%d,"type":"%s"}', n.size, np.arange(view0, view0 + n.size), n,
+            [_TYPE[w] for w in k.tolist()])
         return first
 
     def add_png(self, png: bytes, name: str) -> int:
@@ -303,7 +398,7 @@ class GltfPacker:
         # A shallow copy with fresh lists of what is changed here: the packer's own
         # document stays as it was, so glb() and gltf_files() can both be called.
         doc = copy.copy(self.doc)
-        doc.bufferViews = list(self.doc.bufferViews)
+        doc.bufferViews = JsonList(self.doc.bufferViews)
         doc.images = [copy.copy(im) for im in self.doc.images]
         blobs = list(self._blobs)
         size = self._size
@@ -341,9 +436,14 @@ class GltfPacker:
     def _json(doc: gl.GLTF2) -> bytes:
         # pygltflib's own to_json walks every object through dataclasses_json, about
         # 1 s per 10^5 objects; this walk writes the same JSON (None and empty entries
-        # left out) several times faster.
-        return json.dumps(_plain(doc), separators=(",", ":"), allow_nan=False,
-                          ensure_ascii=False).encode("utf-8")
+        # left out) several times faster. JsonLists' text is spliced in after json.dumps
+        # of the rest, in place of the tokens that stand for it.
+        raw: list[str] = []
+        pieces = _RAW_FOUND.split(_dumps(_plain(doc, raw)))
+        if pieces[1::2] != [str(k) for k in range(len(raw))]:
+            raise ExportError("a document string looks like leafwind's JSON list token")
+        pieces[1::2] = raw
+        return "".join(pieces).encode("utf-8")
 
     def glb(self) -> bytes:
         """The whole document as one binary glTF (``.glb``)."""

@@ -317,9 +317,10 @@ def test_own_json_writer_matches_pygltflib():
     from leafwind._gltf import _plain
     from leafwind.export.gltf import scene_packer
 
-    p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=1e-3)
-    doc, _, _, _ = p._finish(embed=True, stem="")
-    assert _plain(doc) == json.loads(doc.gltf_to_json())
+    for tolerance in (1e-3, None):  # entries as JsonDicts and as JSON text
+        p = scene_packer(SCENES["twig"](), texture_resolution=32, tolerance=tolerance)
+        doc, _, _, _ = p._finish(embed=True, stem="")
+        assert _plain(doc) == json.loads(_as_objects(doc).gltf_to_json())
 
 
 def test_bark_tubes_taper_as_the_trees_branches(exported, read_gltf):
@@ -338,7 +339,8 @@ def test_bark_tubes_taper_as_the_trees_branches(exported, read_gltf):
 
 
 def _as_objects(doc):
-    """``doc`` with every JsonDict entry rebuilt as the pygltflib object it stands for."""
+    """``doc`` with every JsonDict entry and every entry of JSON text rebuilt as the
+    pygltflib object it stands for."""
     import copy
 
     import pygltflib as gl
@@ -346,6 +348,8 @@ def _as_objects(doc):
     from leafwind._gltf import JsonDict
 
     def obj(cls, d):
+        if type(d) is str:
+            d = JsonDict(json.loads(d))
         return cls(**d) if type(d) is JsonDict else d
 
     out = copy.copy(doc)
@@ -354,9 +358,10 @@ def _as_objects(doc):
     out.nodes = [obj(gl.Node, n) for n in doc.nodes]
     out.animations = []
     for a in doc.animations:
+        channels = [json.loads(c) if type(c) is str else c for c in a.channels]
         channels = [gl.AnimationChannel(sampler=c["sampler"],
                                         target=gl.AnimationChannelTarget(**c["target"]))
-                    if type(c) is JsonDict else c for c in a.channels]
+                    if isinstance(c, dict) else c for c in channels]
         out.animations.append(replace(a, channels=channels, samplers=[
             obj(gl.AnimationSampler, s) for s in a.samplers]))
     return out
@@ -375,7 +380,8 @@ def test_json_entries_write_the_bytes_of_pygltflib_objects(options):
                layout={"kind": "twig", "pairs": 2})
     doc, _, _, _ = scene_packer(sc, texture_resolution=16, **options)._finish(embed=True,
                                                                                stem="")
-    assert all(type(n) is JsonDict for n in doc.nodes)
+    kinds = {type(n) for n in doc.nodes}
+    assert kinds == {JsonDict, str}  # leaf frames as JSON text, nodes set in place as dicts
     assert any("translation" in n and "mesh" in n for n in doc.nodes)  # a static lamina
     assert GltfPacker._json(doc) == GltfPacker._json(_as_objects(doc))
 

@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 
 from leafwind import __version__
 from leafwind._budget import MAX_LEAF_FRAMES, check_estimate, memory_budget
-from leafwind._gltf import GltfPacker, JsonDict, remove_old_sides
+from leafwind._gltf import GltfPacker, JsonDict, JsonList, json_entries, remove_old_sides
 from leafwind._io import check_writable, write_bytes_atomic, write_files_atomic
 from leafwind._validate import check_int
 from leafwind.errors import ExportError
@@ -242,13 +242,14 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     leaf, kind = np.nonzero(moving)  # row-major: the same order
     first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
     firsts = np.array([f for f, *_ in prepared])
-    paths = [path for _, path, *_ in prepared]
+    paths = np.array([path for _, path, *_ in prepared])
     s0 = len(anim.samplers)
-    anim.samplers += [JsonDict(input=inp, interpolation="LINEAR", output=first + i)
-                      for i in range(leaf.size)]
-    anim.channels += [JsonDict(sampler=s0 + i, target={"node": node, "path": paths[c]})
-                      for i, (node, c) in enumerate(zip((firsts[kind] + lo + leaf).tolist(),
-                                                         kind.tolist(), strict=True))]
+    # The JSON text of _emit's JsonDicts, filled from the index columns at once.
+    anim.samplers += json_entries(f'{{"input":{inp},"interpolation":"LINEAR","output":%d}}',
+                                  leaf.size, np.arange(first, first + leaf.size))
+    anim.channels += json_entries('{"sampler":%d,"target":{"node":%d,"path":"%s"}}',
+                                  leaf.size, np.arange(s0, s0 + leaf.size),
+                                  firsts[kind] + lo + leaf, paths[kind].tolist())
     return inp
 
 
@@ -258,6 +259,25 @@ def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
     if not np.isfinite(v32).all():
         raise ExportError("accessor values must be finite")
     return v32
+
+
+def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[JsonDict],
+              lo: int, prepared: list[tuple], inp: int | None) -> int | None:
+    """Every channel of a chunk of nodes (``prepared`` as for :func:`_emit_chunk`): as one
+    accessor run where every key of every moving channel is kept, else one by one, node
+    by node. Returns the accessor of every key time (``inp``, made when first needed)."""
+    stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+    if all(k is None for *_, (_, keep), _ in prepared for k in keep):
+        return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
+    for j in range(len(stored[0])):
+        for (first, path, values, (static, keep), is_rot), v32 in zip(
+                prepared, stored, strict=True):
+            node = first + lo + j
+            if inp is None and not static[j] and keep[j] is None:
+                inp = p.add_accessor(t32, minmax=True, dedupe=True)
+            _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
+                  keep[j], is_rot, v32[j], inp)
+    return inp
 
 
 def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None = None,
@@ -333,17 +353,19 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     for i, b in enumerate(rig.branch_index):
         children[b].append(nlf + i)
     radius = 0.5 * rig.branches.thickness
-    # JsonDicts, keys in pygltflib.Node's order (_NODE_KEYS): the same bytes as objects,
-    # without building and walking five objects per leaf. tolist: Python floats.
-    nodes = [JsonDict(children=children[b], name=f"branch_{b}") for b in range(n_b)]
+    # Branch nodes as JsonDicts, keys in pygltflib.Node's order (_NODE_KEYS): the same
+    # bytes as objects, and their static properties set in place. Leaf frames (never
+    # changed) as their JSON text; the laminae and petioles chunk by chunk (_part_nodes),
+    # when it is known which of them get static properties. tolist: Python floats.
+    nodes = JsonList(JsonDict(children=children[b], name=f"branch_{b}") for b in range(n_b))
     nodes += [JsonDict(mesh=int(m), scale=[r, r, length], name=f"branch_{b}_mesh")
               for b, (m, r, length) in enumerate(zip(m_branch.tolist(), radius.tolist(),
                                                      rig.branches.length.tolist(), strict=True))]
-    nodes += [JsonDict(rotation=r, translation=t, children=[nla + i, npe + i], name=f"leaf_{i}")
-              for i, (r, t) in enumerate(zip(leaf_r.tolist(), leaf_t.tolist(), strict=True))]
-    nodes += [JsonDict(mesh=m_lamina, scale=[s] * 3, name=f"leaf_{i}_lamina")
-              for i, s in enumerate(scale.tolist())]
-    nodes += [JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole") for i in range(n_l)]
+    ids = np.arange(n_l)
+    nodes += json_entries('{"rotation":[%r,%r,%r,%r],"translation":[%r,%r,%r],'
+                          '"children":[%d,%d],"name":"leaf_%d"}', n_l, *leaf_r.T, *leaf_t.T,
+                          nla + ids, npe + ids, ids)
+    nodes += [None] * (2 * n_l)
     doc.nodes = nodes
     doc.scenes = [gl.Scene(name="leafwind",
                            nodes=[nb + int(b) for b in np.flatnonzero(rig.branches.parent < 0)])]
@@ -352,23 +374,22 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     reach_b, reach_l = _reach(scene, times, scale)
     rot_tol_b = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
     rot_tol_l = None if tolerance is None else tolerance / np.maximum(1.0, reach_l)
-    anim = gl.Animation(name="wind")
+    anim = gl.Animation(name="wind", samplers=JsonList(), channels=JsonList())
     # Channels in node order (each branch, then each leaf's lamina and petiole), so that
     # the bytes are the same whatever the chunk size.
     bw = branch_world(rig, times)  # once, for the branches and every chunk of leaves
     branch_t, branch_r = _bake_branches(rig, times, bw)
     if loop:
         _close_loop((branch_t,), (branch_r,))
-    prepared = [(_prepare(times, branch_t, tolerance, False), branch_t, "translation", False),
-                (_prepare(times, branch_r, rot_tol_b, True), branch_r, "rotation", True)]
-    for b in range(n_b):
-        for (static, keep), values, path, is_rot in prepared:
-            _emit(p, anim, t32, nodes[nb + b], nb + b, path, values[b], bool(static[b]),
-                  keep[b], is_rot)
+    prepared = [(nb, "translation", branch_t, _prepare(times, branch_t, tolerance, False),
+                 False),
+                (nb, "rotation", branch_r, _prepare(times, branch_r, rot_tol_b, True), True)]
+    inp_all = _emit_all(p, anim, t32, nodes, 0, prepared, None)
     del branch_t, branch_r, prepared
     if progress is not None:
         progress(0, n_l)
-    inp_all = None  # the accessor of every key time (shared, as dedupe would make it)
+    lamina_text = f'{{"mesh":{m_lamina},"scale":[%r,%r,%r],"name":"leaf_%d_lamina"}}'
+    petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
     for lo in range(0, n_l, chunk):
         hi = min(n_l, lo + chunk)
         tr = _bake_leaves(scene, times, lo, hi, loop, branch=bw)
@@ -382,22 +403,23 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
             (npe, "scale", tr["petiole_s"], _prepare(times, tr["petiole_s"], rtol, False),
              False),
         ]
-        stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
-        if all(k is None for *_, (_, keep), _ in prepared for k in keep):
-            inp_all = _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp_all)
-            del tr, prepared, stored
-            if progress is not None:
-                progress(hi, n_l)
-            continue
-        for j in range(hi - lo):
-            for (first, path, values, (static, keep), is_rot), v32 in zip(
-                    prepared, stored, strict=True):
-                node = first + lo + j
-                if inp_all is None and not static[j] and keep[j] is None:
-                    inp_all = p.add_accessor(t32, minmax=True, dedupe=True)
-                _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
-                      keep[j], is_rot, v32[j], inp_all)
-        del tr, prepared, stored
+        # The chunk's lamina and petiole nodes: JsonDicts where a property is set on them
+        # (static, or channel by channel), else their JSON text.
+        every = all(k is None for *_, (_, keep), _ in prepared for k in keep)
+        for first, kinds, text, columns, obj in (
+                (nla, prepared[:2], lamina_text, (scale[lo:hi],) * 3,
+                 lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
+                                    name=f"leaf_{i}_lamina")),
+                (npe, prepared[2:], petiole_text, (),
+                 lambda i: JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole"))):
+            part = json_entries(text, hi - lo, *columns, np.arange(lo, hi))
+            as_dict = (np.any([static for *_, (static, _), _ in kinds], axis=0) if every
+                       else np.ones(hi - lo, dtype=bool))
+            for j in np.flatnonzero(as_dict).tolist():
+                part[j] = obj(lo + j)
+            nodes[first + lo:first + hi] = part
+        inp_all = _emit_all(p, anim, t32, nodes, lo, prepared, inp_all)
+        del tr, prepared
         if progress is not None:
             progress(hi, n_l)
     if anim.channels:
