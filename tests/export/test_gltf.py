@@ -421,3 +421,28 @@ def test_chunk_of_channels_at_once_writes_the_bytes_of_one_at_a_time(monkeypatch
     fast = gltf_bytes(sc, texture_resolution=16, leaves_per_chunk=3)
     monkeypatch.setattr(g, "_emit_chunk", _emit_leaf_by_leaf)
     assert gltf_bytes(sc, texture_resolution=16, leaves_per_chunk=3) == fast
+
+
+def test_painted_texture_is_kept_per_scene_and_a_texture_file_read_again(tmp_path):
+    """An export paints a scene's texture once per resolution (the scene never changes);
+    a leaf.texture file is read at each export, so an edit on disk shows in the next."""
+    import io
+
+    from PIL import Image
+
+    from leafwind.export._bake import _leaf_texture_png, _png
+
+    sc = SCENES["twig"]()
+    first = _leaf_texture_png(sc, 32)
+    assert _leaf_texture_png(sc, 32) is first
+    assert first == _png(sc.leaf_texture("upper", resolution=32))   # what painting gives
+    assert _leaf_texture_png(sc, 64) != first
+
+    path = tmp_path / "skin.png"
+    sc = Scene(parse_scene_config({"leaf": {"texture": "skin.png"}}), base_dir=tmp_path)
+    pngs = []
+    for colour in ((200, 30, 30, 255), (30, 200, 30, 255)):
+        Image.new("RGBA", (8, 8), colour).save(path)
+        pngs.append(_leaf_texture_png(sc, 32))
+        assert np.asarray(Image.open(io.BytesIO(pngs[-1])))[0, 0].tolist() == list(colour)
+    assert pngs[0] != pngs[1]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -424,6 +425,18 @@ def _png(rgba: NDArray[np.uint8]) -> bytes:
     return buf.getvalue()
 
 
+#: Each scene's leaf texture as PNG, by resolution (a scene's config is frozen and it reads
+#: its photo once, so its texture never changes), dropped with the scene.
+_TEXTURE_PNG: weakref.WeakKeyDictionary[Any, dict[int, bytes]] = weakref.WeakKeyDictionary()
+
+
 def _leaf_texture_png(scene: Any, resolution: int) -> bytes:
+    """The texture an export embeds: painted and encoded once per scene and resolution;
+    a ``leaf.texture`` file is read again each time (it may have changed on disk)."""
     # The scene owns where the texture comes from (leaf.texture, leaf.photo, procedural).
-    return _png(scene.leaf_texture("upper", resolution=resolution))
+    if scene.config.leaf.texture:
+        return _png(scene.leaf_texture("upper", resolution=resolution))
+    cached = _TEXTURE_PNG.setdefault(scene, {})
+    if resolution not in cached:
+        cached[resolution] = _png(scene.leaf_texture("upper", resolution=resolution))
+    return cached[resolution]
