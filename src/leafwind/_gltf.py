@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -42,7 +43,7 @@ from leafwind._budget import GLB_MAX_BYTES
 from leafwind.errors import ExportError
 
 __all__ = ["ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "GltfPacker", "JsonDict", "JsonList",
-           "json_entries", "remove_old_sides", "side_name", "side_name_pattern"]
+           "JsonRun", "json_entries", "remove_old_sides", "side_name", "side_name_pattern"]
 
 #: Hex digits of SHA-256 in a side file's name: 48 bits, so two versions of one export
 #: in a folder never share a name by chance.
@@ -87,9 +88,11 @@ class JsonDict(dict):
 
 
 class JsonList(list):
-    """A document list (accessors, buffer views, nodes, samplers, channels) whose ``str``
-    entries are JSON text, each one whole entry (:func:`json_entries`), written as it is;
-    its other entries are pygltflib objects or :class:`JsonDict` s, as in any list.
+    """A document list (accessors, buffer views, nodes, samplers, channels) that may hold
+    entries as JSON text (:func:`json_entries`), written as it is: a ``str`` is one whole
+    entry; a :class:`JsonRun` is the text of several consecutive entries, followed by None
+    for each but the first (so every index is still that of its entry). Its other entries
+    are pygltflib objects or :class:`JsonDict` s, as in any list.
 
     The text is what :func:`_plain` and ``json.dumps`` would write for the entry (keys in
     pygltflib's order, compact separators, floats as ``repr``), so the bytes are the same;
@@ -98,12 +101,27 @@ class JsonList(list):
 
     __slots__ = ()
 
+    def entries(self) -> list[Any]:
+        """The entries, text parsed into :class:`JsonDict` s (runs into one per entry);
+        objects and dicts as they are. A view for tests and inspection, not for speed."""
+        out: list[Any] = []
+        for v in self:
+            if type(v) is JsonRun:
+                out += [JsonDict(d) for d in json.loads(f"[{v}]")]
+            elif type(v) is str:
+                out.append(JsonDict(json.loads(v)))
+            elif v is not None:
+                out.append(v)
+        return out
 
-#: Between entries while a template is filled: no template or value contains it.
-_ENTRY_SEP = "\x1e"
+
+class JsonRun(str):
+    """The JSON text of consecutive entries of a :class:`JsonList`, comma-separated."""
+
+    __slots__ = ()
 
 
-def json_entries(template: str, n: int, *columns: Any) -> list[str]:
+def json_entries(template: str, n: int, *columns: Any, run: bool = False) -> list[Any]:
     """``n`` JSON entries, ``template % row`` for each row of ``columns``.
 
     Parameters
@@ -116,11 +134,14 @@ def json_entries(template: str, n: int, *columns: Any) -> list[str]:
     columns : sequence of length n
         Python ints, floats or str, or numpy arrays (converted with ``tolist``; floats
         must be finite, as JSON has no NaN).
+    run : bool
+        One :class:`JsonRun` and ``n - 1`` None (no string object per entry), else one
+        ``str`` per entry (entries that may be replaced one by one).
 
     Returns
     -------
-    list of str
-        The entries' text, for a :class:`JsonList`.
+    list of length n
+        The entries, for a :class:`JsonList`.
     """
     if n <= 0:
         return []
@@ -134,12 +155,16 @@ def json_entries(template: str, n: int, *columns: Any) -> list[str]:
         if len(col) != n:
             raise ExportError(f"json_entries: column {j} has {len(col)} values, not {n}")
         values[j::k] = col
-    # One format call and one split for all n entries: a fraction of the cost of n calls.
-    text = ((template + _ENTRY_SEP) * n) % tuple(values)
-    out = text.split(_ENTRY_SEP)
+    # One format call for all n entries: a fraction of the cost of n calls.
+    if run:
+        return [JsonRun(((template + ",") * n)[:-1] % tuple(values)), *[None] * (n - 1)]
+    out = (((template + _ENTRY_SEP) * n) % tuple(values)).split(_ENTRY_SEP)
     out.pop()
     return out
 
+
+#: Between entries while a template is filled: no template or value contains it.
+_ENTRY_SEP = "\x1e"
 
 _WRITTEN = _SCALARS | {JsonDict}  # written as they are
 
@@ -156,22 +181,24 @@ def _json_list(obj: JsonList, raw: list[str] | None) -> Any:
     """A JsonList's entries as one JSON text (``raw`` given: stored there, and a token for
     it returned), or as plain values (``raw`` None: the text parsed, for comparisons)."""
     if raw is None:
-        return [json.loads(v) if type(v) is str else _plain(v) for v in obj]
-    # The entries that are not text (map and compress: no Python call per entry), each
-    # run of them written by json.dumps at once.
-    others = list(itertools.compress(range(len(obj)),
-                                     map(operator.is_not, map(type, obj), itertools.repeat(str))))
-    parts: list[Any] = obj
+        return [_plain(v) for v in obj.entries()]
+    # The placeholders of runs dropped, then the entries that are not text found (map,
+    # filter and compress: no Python call per entry), each run of them written by
+    # json.dumps at once.
+    items = list(filter(functools.partial(operator.is_not, None), obj))
+    others = list(itertools.compress(range(len(items)), map(
+        operator.not_, map(isinstance, items, itertools.repeat(str)))))
+    parts: list[Any] = items
     if others:
         parts, done = [], 0
         edges = [0, *(k + 1 for k in range(len(others) - 1) if others[k + 1] != others[k] + 1),
                  len(others)]
         for a, b in itertools.pairwise(edges):
             lo, hi = others[a], others[b - 1] + 1
-            parts += obj[done:lo]
-            parts.append(_dumps(_plain(obj[lo:hi]))[1:-1])
+            parts += items[done:lo]
+            parts.append(_dumps(_plain(items[lo:hi]))[1:-1])
             done = hi
-        parts += obj[done:]
+        parts += items[done:]
     raw.append("[" + ",".join(parts) + "]")
     return _RAW_TOKEN % (len(raw) - 1)
 
@@ -355,11 +382,11 @@ class GltfPacker:
         self._size += 4 * v.size
         # The JSON of add_view's and add_accessor's JsonDicts (pygltflib's field order).
         self.doc.bufferViews += json_entries('{"buffer":0,"byteOffset":%d,"byteLength":%d}',
-                                             n.size, offsets, lengths)
+                                             n.size, offsets, lengths, run=True)
         self.doc.accessors += json_entries(
             '{"bufferView":%d,"byteOffset":0,"componentType":5126,"normalized":false,'
             '"count":%d,"type":"%s"}', n.size, np.arange(view0, view0 + n.size), n,
-            [_TYPE[w] for w in k.tolist()])
+            [_TYPE[w] for w in k.tolist()], run=True)
         return first
 
     def add_png(self, png: bytes, name: str) -> int:

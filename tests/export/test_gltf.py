@@ -345,34 +345,33 @@ def _as_objects(doc):
 
     import pygltflib as gl
 
-    from leafwind._gltf import JsonDict
+    from leafwind._gltf import JsonDict, JsonList
 
-    def obj(cls, d):
-        if type(d) is str:
-            d = JsonDict(json.loads(d))
-        return cls(**d) if type(d) is JsonDict else d
+    def objs(cls, entries):
+        if type(entries) is JsonList:  # its text parsed, runs split into entries
+            entries = entries.entries()
+        return [cls(**d) if type(d) is JsonDict else d for d in entries]
 
     out = copy.copy(doc)
-    out.accessors = [obj(gl.Accessor, a) for a in doc.accessors]
-    out.bufferViews = [obj(gl.BufferView, v) for v in doc.bufferViews]
-    out.nodes = [obj(gl.Node, n) for n in doc.nodes]
+    out.accessors = objs(gl.Accessor, doc.accessors)
+    out.bufferViews = objs(gl.BufferView, doc.bufferViews)
+    out.nodes = objs(gl.Node, doc.nodes)
     out.animations = []
     for a in doc.animations:
-        channels = [json.loads(c) if type(c) is str else c for c in a.channels]
         channels = [gl.AnimationChannel(sampler=c["sampler"],
                                         target=gl.AnimationChannelTarget(**c["target"]))
-                    if isinstance(c, dict) else c for c in channels]
-        out.animations.append(replace(a, channels=channels, samplers=[
-            obj(gl.AnimationSampler, s) for s in a.samplers]))
+                    if type(c) is JsonDict else c for c in a.channels.entries()]
+        out.animations.append(replace(a, channels=channels,
+                                      samplers=objs(gl.AnimationSampler, a.samplers)))
     return out
 
 
 @pytest.mark.parametrize("options", [{"tolerance": 1e-3}, {"loop": False}])
 def test_json_entries_write_the_bytes_of_pygltflib_objects(options):
-    """The accessors, buffer views, nodes, samplers and channels are JsonDicts: their JSON
-    is byte for byte that of the pygltflib objects (field order, false and 0 kept), static
-    node properties set after the node included."""
-    from leafwind._gltf import GltfPacker, JsonDict
+    """The accessors, buffer views, nodes, samplers and channels are JsonDicts or their
+    JSON text: their JSON is byte for byte that of the pygltflib objects (field order, false
+    and 0 kept), static node properties set after the node included."""
+    from leafwind._gltf import GltfPacker, JsonDict, JsonRun
     from leafwind.export.gltf import scene_packer
 
     # Calm air on a twig: some channels are static (set on the node, not animated).
@@ -381,8 +380,9 @@ def test_json_entries_write_the_bytes_of_pygltflib_objects(options):
     doc, _, _, _ = scene_packer(sc, texture_resolution=16, **options)._finish(embed=True,
                                                                                stem="")
     kinds = {type(n) for n in doc.nodes}
-    assert kinds == {JsonDict, str}  # leaf frames as JSON text, nodes set in place as dicts
-    assert any("translation" in n and "mesh" in n for n in doc.nodes)  # a static lamina
+    assert {JsonDict, JsonRun} <= kinds  # leaf frames as JSON text, nodes set as dicts
+    assert any(type(n) is JsonDict and "translation" in n and "mesh" in n
+               for n in doc.nodes)  # a static lamina
     assert GltfPacker._json(doc) == GltfPacker._json(_as_objects(doc))
 
 

@@ -51,7 +51,9 @@ from __future__ import annotations
 import gc
 import os
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager, nullcontext
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -246,10 +248,10 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     s0 = len(anim.samplers)
     # The JSON text of _emit's JsonDicts, filled from the index columns at once.
     anim.samplers += json_entries(f'{{"input":{inp},"interpolation":"LINEAR","output":%d}}',
-                                  leaf.size, np.arange(first, first + leaf.size))
+                                  leaf.size, np.arange(first, first + leaf.size), run=True)
     anim.channels += json_entries('{"sampler":%d,"target":{"node":%d,"path":"%s"}}',
                                   leaf.size, np.arange(s0, s0 + leaf.size),
-                                  firsts[kind] + lo + leaf, paths[kind].tolist())
+                                  firsts[kind] + lo + leaf, paths[kind].tolist(), run=True)
     return inp
 
 
@@ -261,12 +263,33 @@ def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
     return v32
 
 
-def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[JsonDict],
-              lo: int, prepared: list[tuple], inp: int | None) -> int | None:
-    """Every channel of a chunk of nodes (``prepared`` as for :func:`_emit_chunk`): as one
-    accessor run where every key of every moving channel is kept, else one by one, node
-    by node. Returns the accessor of every key time (``inp``, made when first needed)."""
-    stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+def _in_order(jobs: list[Callable[[], Any]], pool: ThreadPoolExecutor | None) -> Iterator[Any]:
+    """The jobs' results in order; with a pool, the first job starts now and each next one
+    while the caller works on the result before it."""
+    if pool is None:
+        return (job() for job in jobs)
+    running = pool.submit(jobs[0]) if jobs else None
+
+    def results() -> Iterator[Any]:
+        nonlocal running
+        for k in range(len(jobs)):
+            assert running is not None
+            done = running.result()
+            running = pool.submit(jobs[k + 1]) if k + 1 < len(jobs) else None
+            yield done
+
+    return results()
+
+
+def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
+              lo: int, prepared: list[tuple], inp: int | None,
+              stored: list[NDArray[np.float32]] | None = None) -> int | None:
+    """Every channel of a chunk of nodes (``prepared`` and ``stored`` as for
+    :func:`_emit_chunk`; ``stored`` made here when None): as one accessor run where every
+    key of every moving channel is kept, else one by one, node by node. Returns the
+    accessor of every key time (``inp``, made when first needed)."""
+    if stored is None:
+        stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
     if all(k is None for *_, (_, keep), _ in prepared for k in keep):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
     for j in range(len(stored[0])):
@@ -336,62 +359,28 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     n_b, n_l = len(rig.branches), len(rig.leaves)
     loop = _loop_flag(rig, float(times[-1]), loop)
     scale = np.asarray(scene.leaf_scale, dtype=np.float64)
-    att = _nearest_rigid(rig.attachment)
-    leaf_t, leaf_r = att[:, :3, 3], _quats(att[:, None])[:, 0]
-
-    p = GltfPacker(generator=f"leafwind {__version__}")
-    doc = p.doc
-    mats = _materials(p, _leaf_texture_png(scene, res))
-    m_lamina, m_petiole, m_branch = _meshes(p, scene, mats)
-
-    # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
-    nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
-    children: list[list[int]] = [[nbm + b] for b in range(n_b)]
-    for b, par in enumerate(rig.branches.parent):
-        if par >= 0:
-            children[par].append(nb + b)
-    for i, b in enumerate(rig.branch_index):
-        children[b].append(nlf + i)
-    radius = 0.5 * rig.branches.thickness
-    # Branch nodes as JsonDicts, keys in pygltflib.Node's order (_NODE_KEYS): the same
-    # bytes as objects, and their static properties set in place. Leaf frames (never
-    # changed) as their JSON text; the laminae and petioles chunk by chunk (_part_nodes),
-    # when it is known which of them get static properties. tolist: Python floats.
-    nodes = JsonList(JsonDict(children=children[b], name=f"branch_{b}") for b in range(n_b))
-    nodes += [JsonDict(mesh=int(m), scale=[r, r, length], name=f"branch_{b}_mesh")
-              for b, (m, r, length) in enumerate(zip(m_branch.tolist(), radius.tolist(),
-                                                     rig.branches.length.tolist(), strict=True))]
-    ids = np.arange(n_l)
-    nodes += json_entries('{"rotation":[%r,%r,%r,%r],"translation":[%r,%r,%r],'
-                          '"children":[%d,%d],"name":"leaf_%d"}', n_l, *leaf_r.T, *leaf_t.T,
-                          nla + ids, npe + ids, ids)
-    nodes += [None] * (2 * n_l)
-    doc.nodes = nodes
-    doc.scenes = [gl.Scene(name="leafwind",
-                           nodes=[nb + int(b) for b in np.flatnonzero(rig.branches.parent < 0)])]
-    doc.scene = 0
-
+    if not np.isfinite(scale).all():  # JSON has no NaN
+        raise ExportError(param="scene", value="leaf sizes that are not finite",
+                          allowed="finite leaf sizes")
     reach_b, reach_l = _reach(scene, times, scale)
     rot_tol_b = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
     rot_tol_l = None if tolerance is None else tolerance / np.maximum(1.0, reach_l)
-    anim = gl.Animation(name="wind", samplers=JsonList(), channels=JsonList())
-    # Channels in node order (each branch, then each leaf's lamina and petiole), so that
-    # the bytes are the same whatever the chunk size.
     bw = branch_world(rig, times)  # once, for the branches and every chunk of leaves
-    branch_t, branch_r = _bake_branches(rig, times, bw)
-    if loop:
-        _close_loop((branch_t,), (branch_r,))
-    prepared = [(nb, "translation", branch_t, _prepare(times, branch_t, tolerance, False),
-                 False),
-                (nb, "rotation", branch_r, _prepare(times, branch_r, rot_tol_b, True), True)]
-    inp_all = _emit_all(p, anim, t32, nodes, 0, prepared, None)
-    del branch_t, branch_r, prepared
-    if progress is not None:
-        progress(0, n_l)
-    lamina_text = f'{{"mesh":{m_lamina},"scale":[%r,%r,%r],"name":"leaf_%d_lamina"}}'
-    petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
-    for lo in range(0, n_l, chunk):
-        hi = min(n_l, lo + chunk)
+    # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
+    nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
+
+    def branch_tracks() -> tuple[list[tuple], list[NDArray[np.float32]]]:
+        branch_t, branch_r = _bake_branches(rig, times, bw)
+        if loop:
+            _close_loop((branch_t,), (branch_r,))
+        prepared = [(nb, "translation", branch_t, _prepare(times, branch_t, tolerance, False),
+                     False),
+                    (nb, "rotation", branch_r, _prepare(times, branch_r, rot_tol_b, True), True)]
+        return prepared, [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+
+    def leaf_chunk(lo: int, hi: int) -> tuple[list[tuple], list[NDArray[np.float32]]]:
+        """The tracks of leaves lo:hi, prepared and as stored: compiled kernels and numpy,
+        most of it without the GIL, so it runs in a worker while the JSON is written."""
         tr = _bake_leaves(scene, times, lo, hi, loop, branch=bw)
         rtol = None if rot_tol_l is None else rot_tol_l[lo:hi]
         prepared = [
@@ -403,25 +392,82 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
             (npe, "scale", tr["petiole_s"], _prepare(times, tr["petiole_s"], rtol, False),
              False),
         ]
-        # The chunk's lamina and petiole nodes: JsonDicts where a property is set on them
-        # (static, or channel by channel), else their JSON text.
-        every = all(k is None for *_, (_, keep), _ in prepared for k in keep)
-        for first, kinds, text, columns, obj in (
-                (nla, prepared[:2], lamina_text, (scale[lo:hi],) * 3,
-                 lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
-                                    name=f"leaf_{i}_lamina")),
-                (npe, prepared[2:], petiole_text, (),
-                 lambda i: JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole"))):
-            part = json_entries(text, hi - lo, *columns, np.arange(lo, hi))
-            as_dict = (np.any([static for *_, (static, _), _ in kinds], axis=0) if every
-                       else np.ones(hi - lo, dtype=bool))
-            for j in np.flatnonzero(as_dict).tolist():
-                part[j] = obj(lo + j)
-            nodes[first + lo:first + hi] = part
-        inp_all = _emit_all(p, anim, t32, nodes, lo, prepared, inp_all)
-        del tr, prepared
+        return prepared, [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+
+    bounds = [(lo, min(n_l, lo + chunk)) for lo in range(0, n_l, chunk)]
+    # The tracks a job ahead in a worker thread, while this one writes the document and
+    # the JSON of the job before, where the motion engine may use more than one thread
+    # (the same bytes: each job is computed alone; memory: two chunks at most).
+    ahead = rig._engine().threads > 1
+    with ThreadPoolExecutor(1) if ahead else nullcontext() as pool:
+        tracks = _in_order([branch_tracks, *(partial(leaf_chunk, lo, hi) for lo, hi in bounds)],
+                           pool)
+        att = _nearest_rigid(rig.attachment)
+        leaf_t, leaf_r = att[:, :3, 3], _quats(att[:, None])[:, 0]
+
+        p = GltfPacker(generator=f"leafwind {__version__}")
+        doc = p.doc
+        mats = _materials(p, _leaf_texture_png(scene, res))
+        m_lamina, m_petiole, m_branch = _meshes(p, scene, mats)
+
+        children: list[list[int]] = [[nbm + b] for b in range(n_b)]
+        for b, par in enumerate(rig.branches.parent):
+            if par >= 0:
+                children[par].append(nb + b)
+        for i, b in enumerate(rig.branch_index):
+            children[b].append(nlf + i)
+        radius = 0.5 * rig.branches.thickness
+        # Branch nodes as JsonDicts, keys in pygltflib.Node's order (_NODE_KEYS): the same
+        # bytes as objects, and their static properties set in place. Leaf frames (never
+        # changed) as their JSON text; the laminae and petioles chunk by chunk, when it is
+        # known which of them get static properties. tolist: Python floats.
+        nodes = JsonList(JsonDict(children=children[b], name=f"branch_{b}") for b in range(n_b))
+        lengths = rig.branches.length.tolist()
+        nodes += [JsonDict(mesh=int(m), scale=[r, r, length], name=f"branch_{b}_mesh")
+                  for b, (m, r, length) in enumerate(zip(m_branch.tolist(), radius.tolist(),
+                                                         lengths, strict=True))]
+        ids = np.arange(n_l)
+        nodes += json_entries('{"rotation":[%r,%r,%r,%r],"translation":[%r,%r,%r],'
+                              '"children":[%d,%d],"name":"leaf_%d"}', n_l, *leaf_r.T, *leaf_t.T,
+                              nla + ids, npe + ids, ids, run=True)
+        nodes += [None] * (2 * n_l)
+        doc.nodes = nodes
+        roots = np.flatnonzero(rig.branches.parent < 0)
+        doc.scenes = [gl.Scene(name="leafwind", nodes=[nb + int(b) for b in roots])]
+        doc.scene = 0
+
+        anim = gl.Animation(name="wind", samplers=JsonList(), channels=JsonList())
+        # Channels in node order (each branch, then each leaf's lamina and petiole), so that
+        # the bytes are the same whatever the chunk size.
+        prepared, stored = next(tracks)
+        inp_all = _emit_all(p, anim, t32, nodes, 0, prepared, None, stored)
+        del prepared, stored
         if progress is not None:
-            progress(hi, n_l)
+            progress(0, n_l)
+        scale_text = list(map(repr, scale.tolist()))  # written three times per lamina node
+        lamina_text = f'{{"mesh":{m_lamina},"scale":[%s,%s,%s],"name":"leaf_%d_lamina"}}'
+        petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
+        for (lo, hi), (prepared, stored) in zip(bounds, tracks, strict=True):
+            # The chunk's lamina and petiole nodes: JsonDicts where a property is set on
+            # them (static, or channel by channel), else their JSON text.
+            every = all(k is None for *_, (_, keep), _ in prepared for k in keep)
+            for first, kinds, text, columns, obj in (
+                    (nla, prepared[:2], lamina_text, (scale_text[lo:hi],) * 3,
+                     lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
+                                        name=f"leaf_{i}_lamina")),
+                    (npe, prepared[2:], petiole_text, (),
+                     lambda i: JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole"))):
+                as_dict = (np.any([static for *_, (static, _), _ in kinds], axis=0) if every
+                           else np.ones(hi - lo, dtype=bool))
+                part = json_entries(text, hi - lo, *columns, np.arange(lo, hi),
+                                    run=not as_dict.any())
+                for j in np.flatnonzero(as_dict).tolist():
+                    part[j] = obj(lo + j)
+                nodes[first + lo:first + hi] = part
+            inp_all = _emit_all(p, anim, t32, nodes, lo, prepared, inp_all, stored)
+            del prepared, stored
+            if progress is not None:
+                progress(hi, n_l)
     if anim.channels:
         doc.animations = [anim]
     info: dict[str, Any] = {"duration": float(times[-1]), "fps": float(fps),
