@@ -155,16 +155,21 @@ def json_entries(template: str, n: int, *columns: Any, run: bool = False) -> lis
         if len(col) != n:
             raise ExportError(f"json_entries: column {j} has {len(col)} values, not {n}")
         values[j::k] = col
-    # One format call for all n entries: a fraction of the cost of n calls.
+    # One format call per block of entries: a fraction of the cost of a call per entry,
+    # and short enough that a thread waiting for the GIL (the bake's worker) gets it soon.
+    sep = "," if run else _ENTRY_SEP
+    step = _FORMAT_BLOCK
+    texts = [((template + sep) * min(step, n - lo))[:-1] % tuple(values[lo * k:(lo + step) * k])
+             for lo in range(0, n, step)]
     if run:
-        return [JsonRun(((template + ",") * n)[:-1] % tuple(values)), *[None] * (n - 1)]
-    out = (((template + _ENTRY_SEP) * n) % tuple(values)).split(_ENTRY_SEP)
-    out.pop()
-    return out
+        return [JsonRun(texts[0] if len(texts) == 1 else ",".join(texts)), *[None] * (n - 1)]
+    return sep.join(texts).split(sep)
 
 
 #: Between entries while a template is filled: no template or value contains it.
 _ENTRY_SEP = "\x1e"
+#: Entries formatted by one call (about a millisecond).
+_FORMAT_BLOCK = 512
 
 _WRITTEN = _SCALARS | {JsonDict}  # written as they are
 
