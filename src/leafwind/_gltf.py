@@ -4,7 +4,8 @@ pygltflib holds the document (nodes, meshes, materials, animations; entries that
 thousand, such as accessors, buffer views and a baked scene's nodes, may be
 :class:`JsonDict` s, written as they are, or JSON text in a :class:`JsonList`, filled from
 a template by :func:`json_entries`); this module owns the bytes: every array goes
-into its own 4-byte aligned buffer view of one buffer, with the accessor's ``min``/``max``
+into its own 4-byte aligned buffer view of one buffer (a run of animation accessors
+shares one, :meth:`GltfPacker.add_accessor_run`), with the accessor's ``min``/``max``
 computed from the values exactly as stored (float32), as the Khronos validator demands.
 Images are kept aside until the end, so the same document can become a single ``.glb``
 (images embedded in the binary chunk) or a ``.gltf`` with a ``.bin`` and ``.png`` files
@@ -61,6 +62,7 @@ _COMPONENT = {
     np.dtype(np.float32): 5126,
 }
 _TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 9: "MAT3", 16: "MAT4"}
+_TYPE_NAMES = np.array([_TYPE.get(k, "") for k in range(17)])
 _GLB_MAGIC = 0x46546C67  # "glTF"
 _CHUNK_JSON = 0x4E4F534A
 _CHUNK_BIN = 0x004E4942
@@ -281,6 +283,8 @@ class GltfPacker:
         self._size = 0
         self._images: list[tuple[int, bytes, str]] = []  # (image index, png, name)
         self._dedupe: dict[tuple[bytes, int | None, bool], int] = {}
+        # The view add_accessor_run extends: (index, view, where the buffer ended after it).
+        self._run: tuple[int, JsonDict, int] | None = None
 
     # ------------------------------------------------------------------ binary data
     def add_view(self, data: bytes, *, target: int | None = None) -> int:
@@ -350,11 +354,13 @@ class GltfPacker:
 
     def add_accessor_run(self, values: NDArray[np.float32], counts: ArrayLike,
                          widths: ArrayLike) -> int:
-        """Many float32 accessors at once, each in its own buffer view; return the first's
-        index (the others follow it).
+        """Many float32 accessors at once, one after the other in one buffer view; return
+        the first's index (the others follow it).
 
-        The same document and bytes as :meth:`add_accessor` (``finite=True``, no target,
-        no min/max) called on each in turn, built from one buffer piece.
+        The accessors of :meth:`add_accessor` (``finite=True``, no target, no min/max)
+        called on each in turn, but sharing a buffer view (each at its ``byteOffset``), and
+        the view of the run before is extended when nothing was stored between the two:
+        a baked clip's channels take one view, not one each, whatever the chunks.
 
         Parameters
         ----------
@@ -374,24 +380,29 @@ class GltfPacker:
                 or not np.isin(k, list(_TYPE)).all()):
             raise ExportError(f"accessor run: counts {n.shape} and widths {k.shape} do not "
                               f"fit {v.size} values")
-        first, view0 = len(self.doc.accessors), len(self.doc.bufferViews)
+        first = len(self.doc.accessors)
         if not n.size:
             return first
-        pad = _pad(self._size)
-        if pad:
-            self._blobs.append(b"\0" * pad)
-            self._size += pad
-        lengths = 4 * n * k  # float32: every view starts 4-byte aligned, no padding between
-        offsets = self._size + np.cumsum(lengths) - lengths
+        if self._run is None or self._run[2] != self._size:  # a new view
+            pad = _pad(self._size)
+            if pad:
+                self._blobs.append(b"\0" * pad)
+                self._size += pad
+            # pygltflib.BufferView's field order (JsonDict); its length grows with the runs.
+            view = JsonDict(buffer=0, byteOffset=self._size, byteLength=0)
+            self.doc.bufferViews.append(view)
+            self._run = (len(self.doc.bufferViews) - 1, view, self._size)
+        index, view, _ = self._run
+        lengths = 4 * n * k  # float32: each accessor 4-byte aligned in the view
+        offsets = view["byteLength"] + np.cumsum(lengths) - lengths
         self._blobs.append(v.tobytes())
         self._size += 4 * v.size
-        # The JSON of add_view's and add_accessor's JsonDicts (pygltflib's field order).
-        self.doc.bufferViews += json_entries('{"buffer":0,"byteOffset":%d,"byteLength":%d}',
-                                             n.size, offsets, lengths, run=True)
+        view["byteLength"] += 4 * v.size
+        self._run = (index, view, self._size)
+        # The JSON of add_accessor's JsonDicts (pygltflib's field order), at their offsets.
         self.doc.accessors += json_entries(
-            '{"bufferView":%d,"byteOffset":0,"componentType":5126,"normalized":false,'
-            '"count":%d,"type":"%s"}', n.size, np.arange(view0, view0 + n.size), n,
-            [_TYPE[w] for w in k.tolist()], run=True)
+            f'{{"bufferView":{index},"byteOffset":%d,"componentType":5126,"normalized":false,'
+            '"count":%d,"type":"%s"}', n.size, offsets, n, _TYPE_NAMES[k].tolist(), run=True)
         return first
 
     def add_png(self, png: bytes, name: str) -> int:

@@ -242,6 +242,38 @@ def test_glb_layout(exported):
     assert doc["extras"]["leafwind"]["keys"] == 61
 
 
+@pytest.mark.parametrize("tolerance", [None, 1e-4])
+def test_channels_share_buffer_views(tmp_path, read_gltf, tolerance):
+    """The channels that keep every key share one buffer view (each accessor at its
+    byteOffset, in order, 4-byte aligned, inside the view), whatever the chunks: a few
+    views for a canopy, not one per channel; reduced channels break the run."""
+    sc = SCENES["canopy200"]()
+    f = read_gltf(save_gltf(tmp_path / "v.glb", sc, texture_resolution=16, tolerance=tolerance,
+                            leaves_per_chunk=13)[0])
+    outputs = [f.doc.animations[0].samplers[ch.sampler].output
+               for ch in f.doc.animations[0].channels]
+    assert len(outputs) > 600
+    by_view: dict[int, list] = {}
+    for a in outputs:
+        acc = f.doc.accessors[a]
+        by_view.setdefault(acc.bufferView, []).append(acc)
+    for view, accs in by_view.items():
+        ends = [acc.byteOffset + 4 * acc.count * _width(acc.type) for acc in accs]
+        starts = [acc.byteOffset for acc in accs]
+        assert starts[0] == 0 and starts[1:] == ends[:-1], view  # packed, in channel order
+        assert all(s % 4 == 0 for s in starts)
+        assert ends[-1] == f.doc.bufferViews[view].byteLength
+    if tolerance is None:
+        assert len(by_view) == 1
+        assert len(f.doc.bufferViews) < 20
+    else:
+        assert 1 < len(by_view) < len(outputs)
+
+
+def _width(type_: str) -> int:
+    return {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[type_]
+
+
 def test_broken_file_is_reported(tmp_path, exported, validate):
     """A non-unit quaternion in an animation output must fail validation."""
     _, path = exported["default"]

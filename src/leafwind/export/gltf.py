@@ -201,9 +201,9 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
         if inp is None:
             inp = p.add_accessor(t32, minmax=True, dedupe=True)
         if v32 is None:
-            out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
-        else:
-            out = p.add_accessor(v32, finite=True)
+            v32 = _stored(v[None], is_rot)[0]
+        # In the view of the accessor run it follows, as _emit_chunk stores it.
+        out = p.add_accessor_run(v32.reshape(-1), [v32.shape[0]], [v32.shape[1]])
     else:
         v = v[keep]
         if is_rot:  # kept neighbours must stay continuous in sign
