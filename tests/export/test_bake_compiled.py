@@ -63,3 +63,24 @@ def test_compiled_usd_samples_equal_the_reference(name):
     sign = np.where(np.sum(q * r, -1, keepdims=True) < 0, -1.0, 1.0)
     np.testing.assert_allclose(q * sign, r, atol=1e-12, rtol=0)
     assert np.mean(sign < 0) < 1e-3
+
+
+@needs_jit
+@pytest.mark.parametrize("name", ["default", "canopy", "canopy2000"])
+def test_compiled_branch_tracks_equal_the_reference(name):
+    """Branches in their parents' frames from the compiled branch frames (3×3 products and
+    the compiled quaternions) equal the numpy reference (BranchSet.poses, 4×4 inverse and
+    product, quat_from_mat); the 2,000-leaf canopy's 121 keys take two passes of keys."""
+    from leafwind.export._bake import _bake_branches, branch_world
+
+    sc = (load_scene().with_(layout={"kind": "canopy", "count": 2000})
+          if name == "canopy2000" else _scene(name))
+    rig = sc.rig
+    t = np.arange(121) / 30.0
+    fast = _bake_branches(rig, t, branch_world(rig, t))
+    ref = _bake_branches(rig, t)
+    for a, b in zip(fast, ref, strict=True):
+        assert a.shape == b.shape and np.isfinite(a).all()
+        np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
+    q = fast[1]
+    assert np.all(np.sum(q[:, 1:] * q[:, :-1], -1) >= 0)  # continuous in sign
