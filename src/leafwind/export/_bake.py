@@ -154,10 +154,15 @@ def _nearest_rigid(m: NDArray) -> NDArray[np.float64]:
     export valid (and as close as it can be) should one not be.
     """
     out = np.array(m, dtype=np.float64)
-    u, _, vt = np.linalg.svd(out[..., :3, :3])
-    d = np.sign(np.linalg.det(u @ vt))
-    u[..., :, 2] *= d[..., None]
-    out[..., :3, :3] = u @ vt
+    r = out[..., :3, :3]
+    # Rotations already (to rounding) are their own nearest: the SVD only for the others.
+    off = np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max(axis=(-1, -2))
+    bad = ~((off <= 1e-13) & (np.linalg.det(r) > 0))
+    if bad.any():
+        u, _, vt = np.linalg.svd(r[bad])
+        d = np.sign(np.linalg.det(u @ vt))
+        u[..., :, 2] *= d[..., None]
+        r[bad] = u @ vt
     return out
 
 
