@@ -478,3 +478,24 @@ def test_painted_texture_is_kept_per_scene_and_a_texture_file_read_again(tmp_pat
         pngs.append(_leaf_texture_png(sc, 32))
         assert np.asarray(Image.open(io.BytesIO(pngs[-1])))[0, 0].tolist() == list(colour)
     assert pngs[0] != pngs[1]
+
+
+def test_nearest_rigid_keeps_rotations_and_repairs_the_rest():
+    """Rotations (to rounding) are kept as they are; a shear or a reflection becomes the
+    nearest rotation (orthonormal, det 1), the translation kept."""
+    from leafwind.motion import mat_from_quat
+
+    rng = np.random.default_rng(1)
+    m = mat_from_quat(rng.standard_normal((6, 4)))
+    m[:, :3, 3] = rng.standard_normal((6, 3))
+    bent = m.copy()
+    bent[1, :3, :3] += 1e-3 * rng.standard_normal((3, 3))     # a shear
+    bent[4, :3, 0] *= -1.0                                     # a reflection
+    out = _nearest_rigid(bent)
+    r = out[:, :3, :3]
+    np.testing.assert_allclose(np.swapaxes(r, -1, -2) @ r, np.broadcast_to(np.eye(3), r.shape),
+                               atol=1e-14)
+    np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-14)
+    np.testing.assert_array_equal(out[[0, 2, 3, 5]], bent[[0, 2, 3, 5]])
+    np.testing.assert_array_equal(out[:, :3, 3], bent[:, :3, 3])
+    assert np.abs(r[1] - m[1, :3, :3]).max() < 1e-2
