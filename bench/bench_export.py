@@ -48,7 +48,7 @@ def run(quick: bool = False) -> list[dict]:
                 "peak_MB": None, "x_file": None,
             })
     rows.append(_memory_row(2_000, 10.0, 30.0))
-    return rows + run_bake(quick)
+    return rows + run_bake(quick) + run_cli_memory(quick)
 
 
 def _memory_row(n: int, duration: float, fps: float) -> dict:
@@ -79,12 +79,16 @@ def run_bake(quick: bool = False) -> list[dict]:
     best of 3): a 2,000-leaf canopy over 10 s at 30 fps (301 keys), ``Rig.world(times,
     out=buf)`` = 1. ``gltf`` is ``gltf_bytes(scene)`` as a user calls it (512 px texture),
     ``gltf_tex64`` the same with a 64 px texture (the fixed cost of painting it left out),
-    ``usd`` ``save_usd`` to a ``.usdc`` (when OpenUSD is installed), ``poses``
-    ``Scene.poses`` for reference."""
+    ``gltf_cold`` the 512 px export with the scene's painted texture forgotten before each
+    call (a first export: the texture is painted once per scene and resolution), ``usd``
+    ``save_usd`` to a ``.usdc`` (when OpenUSD is installed), ``poses`` ``Scene.poses`` for
+    reference."""
     import tempfile
     from pathlib import Path
 
     import numpy as np
+
+    from leafwind.export._bake import _TEXTURE_PNG
 
     cases = [(2_000, 10.0)] if quick else [(2_000, 10.0), (20_000, 1.0)]
     rows = []
@@ -98,7 +102,8 @@ def run_bake(quick: bool = False) -> list[dict]:
             fns = {"world": lambda rig=rig, t=times, out=out: rig.world(t, out=out),
                    "poses": lambda sc=sc, t=times: sc.poses(t),
                    "gltf": lambda sc=sc: gltf_bytes(sc),
-                   "gltf_tex64": lambda sc=sc: gltf_bytes(sc, texture_resolution=64)}
+                   "gltf_tex64": lambda sc=sc: gltf_bytes(sc, texture_resolution=64),
+                   "gltf_cold": lambda sc=sc: (_TEXTURE_PNG.pop(sc, None), gltf_bytes(sc))}
             try:
                 import pxr.Usd  # noqa: F401
 
@@ -115,4 +120,43 @@ def run_bake(quick: bool = False) -> list[dict]:
                          "keys": int(times.size), "us_per_leaf_key": 1e6 * best[name] / lk,
                          "x_world": best[name] / best["world"],
                          "x_poses": best[name] / best["poses"]})
+    return rows
+
+
+_CHILD = r"""
+import resource, sys, time
+from leafwind.cli import main
+t0 = time.perf_counter()
+if main(["export", *sys.argv[1:]]):
+    raise SystemExit("leafwind export failed")
+s = time.perf_counter() - t0
+print("RESULT", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s)
+"""
+
+
+def run_cli_memory(quick: bool = False) -> list[dict]:
+    """Peak resident memory (``ru_maxrss``, the interpreter, numpy and numba included) of
+    ``leafwind export -o s.glb`` in a fresh process: canopies of 2,000 leaves × 10 s and
+    20,000 leaves × 1 s at 30 fps, as ``run_bake``; ``x_file`` is the peak over the file."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, duration in [(2_000, 10.0)] if quick else [(2_000, 10.0), (20_000, 1.0)]:
+            scene = Path(tmp) / f"canopy{n}.toml"
+            scene.write_text(f'duration = {duration}\nfps = 30\n[layout]\nkind = "canopy"\n'
+                             f"count = {n}\n")
+            out = Path(tmp) / f"s{n}.glb"
+            done = subprocess.run([sys.executable, "-c", _CHILD, str(scene), "-o", str(out)],
+                                  check=True, capture_output=True, text=True)
+            line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT"))
+            _, rss, secs = line.split()
+            size = out.stat().st_size
+            rows.append({"bench": "export", "case": "cli_glb_rss", "leaves": n,
+                         "keys": round(duration * 30) + 1, "MB": size / 1e6,
+                         "peak_MB": int(rss) / 1e6, "x_file": int(rss) / size,
+                         "s": float(secs)})
     return rows

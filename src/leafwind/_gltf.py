@@ -377,7 +377,7 @@ class GltfPacker:
             raise ExportError(f"accessor run values must be 1-D float32, got {v.dtype} "
                               f"{v.shape}")
         if (n.shape != k.shape or n.ndim != 1 or (n < 1).any() or int((n * k).sum()) != v.size
-                or not np.isin(k, list(_TYPE)).all()):
+                or (k < 1).any() or (k > 16).any() or (_TYPE_NAMES[k] == "").any()):
             raise ExportError(f"accessor run: counts {n.shape} and widths {k.shape} do not "
                               f"fit {v.size} values")
         first = len(self.doc.accessors)
