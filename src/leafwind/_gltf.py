@@ -492,8 +492,8 @@ class GltfPacker:
         """The whole document as one binary glTF (``.glb``)."""
         doc, blobs, size, _ = self._finish(embed=True, stem="")
         js = self._json(doc)
-        js += b" " * _pad(len(js))
-        parts = [b"", struct.pack("<II", len(js), _CHUNK_JSON), js]
+        pad = _pad(len(js))  # spaces, as a part: no copy of the JSON
+        parts = [b"", struct.pack("<II", len(js) + pad, _CHUNK_JSON), js, b" " * pad]
         if size:
             parts += [struct.pack("<II", size, _CHUNK_BIN), *blobs]
         total = 12 + sum(len(b) for b in parts)

@@ -362,11 +362,10 @@ def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         pl = float(scene.leaf_spec.petiole_length)
         kern["leaf_tracks"](local, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
                             tracks["petiole_r"], tracks["petiole_s"])
-        if scene.rig.flutter is not None:  # the lamina's key with the flutter, in place
-            lam = lamina_key(scene, local, times, lo, hi)
-            kern["leaf_tracks"](lam, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
+        if scene.rig.flutter is not None:  # the lamina's key: local · F (lamina_key), in place
+            scene.rig._engine()._apply_flutter(lo, hi, times, local, lo, 0, None, None)
+            kern["leaf_tracks"](local, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
                                 np.empty((n, nt, 4)), np.empty((n, nt, 3)))
-            del lam
         del local
     else:
         local, pet, pet_s = leaf_tracks(scene, times, lo, hi, jit=jit)

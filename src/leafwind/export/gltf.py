@@ -155,10 +155,12 @@ def _static(values: NDArray) -> NDArray[np.bool_]:
     return np.all(v == v[:, :1], axis=(1, 2))
 
 
-def _prepare(times: NDArray, values: NDArray, tol: Any,
-             is_rot: bool) -> tuple[NDArray[np.bool_], list[NDArray | None]]:
-    """Which channels (C, T, k) are static, and the kept key indices of each (None: all)."""
-    static = _static(values)
+def _prepare(times: NDArray, values: NDArray, tol: Any, is_rot: bool,
+             stored: NDArray[np.float32] | None = None
+             ) -> tuple[NDArray[np.bool_], list[NDArray | None]]:
+    """Which channels (C, T, k) are static, and the kept key indices of each (None: all).
+    ``stored``: the values as stored (:func:`_stored`), made here when None."""
+    static = _static(values if stored is None else stored)
     keep: list[NDArray | None] = [None] * len(values)
     moving = np.flatnonzero(~static)
     if tol is not None and moving.size:
@@ -256,8 +258,10 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
 
 
 def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
-    """A chunk's channels (C, T, k) as stored, checked finite once for all of them."""
-    v32 = _unit32(values) if is_rot else _f32(values)
+    """A chunk's channels (C, T, k) as stored, checked finite once for all of them.
+    Rotations come unit already (``quat_from_mat`` and the compiled quaternions divide
+    by the norm), so they are rounded as they are."""
+    v32 = _f32(values)
     if not np.isfinite(v32).all():
         raise ExportError("accessor values must be finite")
     return v32
@@ -369,30 +373,30 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
     nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
 
+    def prepared_tracks(kinds: list[tuple]) -> tuple[list[tuple], list[NDArray[np.float32]]]:
+        """``(first node, path, values, tolerance, is_rot)`` per channel kind → the
+        prepared channels and their values as stored, for :func:`_emit_all`."""
+        stored = [_stored(values, is_rot) for _, _, values, _, is_rot in kinds]
+        return [(first, path, values, _prepare(times, values, tol, is_rot, v32), is_rot)
+                for (first, path, values, tol, is_rot), v32 in zip(kinds, stored,
+                                                                   strict=True)], stored
+
     def branch_tracks() -> tuple[list[tuple], list[NDArray[np.float32]]]:
         branch_t, branch_r = _bake_branches(rig, times, bw)
         if loop:
             _close_loop((branch_t,), (branch_r,))
-        prepared = [(nb, "translation", branch_t, _prepare(times, branch_t, tolerance, False),
-                     False),
-                    (nb, "rotation", branch_r, _prepare(times, branch_r, rot_tol_b, True), True)]
-        return prepared, [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+        return prepared_tracks([(nb, "translation", branch_t, tolerance, False),
+                                (nb, "rotation", branch_r, rot_tol_b, True)])
 
     def leaf_chunk(lo: int, hi: int) -> tuple[list[tuple], list[NDArray[np.float32]]]:
         """The tracks of leaves lo:hi, prepared and as stored: compiled kernels and numpy,
         most of it without the GIL, so it runs in a worker while the JSON is written."""
         tr = _bake_leaves(scene, times, lo, hi, loop, branch=bw)
         rtol = None if rot_tol_l is None else rot_tol_l[lo:hi]
-        prepared = [
-            (nla, "translation", tr["lamina_t"], _prepare(times, tr["lamina_t"], tolerance,
-                                                          False), False),
-            (nla, "rotation", tr["lamina_r"], _prepare(times, tr["lamina_r"], rtol, True), True),
-            (npe, "rotation", tr["petiole_r"], _prepare(times, tr["petiole_r"], rtol, True),
-             True),
-            (npe, "scale", tr["petiole_s"], _prepare(times, tr["petiole_s"], rtol, False),
-             False),
-        ]
-        return prepared, [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
+        return prepared_tracks([(nla, "translation", tr["lamina_t"], tolerance, False),
+                                (nla, "rotation", tr["lamina_r"], rtol, True),
+                                (npe, "rotation", tr["petiole_r"], rtol, True),
+                                (npe, "scale", tr["petiole_s"], rtol, False)])
 
     bounds = [(lo, min(n_l, lo + chunk)) for lo in range(0, n_l, chunk)]
     # The tracks a job ahead in a worker thread, while this one writes the document and
