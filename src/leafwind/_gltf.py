@@ -130,7 +130,8 @@ def json_entries(template: str, n: int, *columns: Any, run: bool = False) -> lis
     ----------
     template : str
         One entry's JSON with ``%d`` (int), ``%r`` (float, written as ``json.dumps``
-        writes it) or ``%s`` (text already in JSON) fields, one per column, in order.
+        writes it), ``%.9g`` or the like (float, fewer digits and faster) or ``%s`` (text
+        already in JSON) fields, one per column, in order.
     n : int
         Entries.
     columns : sequence of length n

@@ -174,6 +174,10 @@ def _prepare(times: NDArray, values: NDArray, tol: Any, is_rot: bool,
     return static, keep
 
 
+#: The static transforms of leaf frames (always text) in the JSON: 9 significant digits
+#: (about 1e-9 relative, finer than the float32 keys below them; a repr costs 3-4x).
+_G = "%.9g"
+
 #: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes).
 _NODE_KEYS = ("mesh", "skin", "rotation", "translation", "scale", "children", "matrix",
               "camera", "name")
@@ -294,7 +298,7 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
     accessor of every key time (``inp``, made when first needed)."""
     if stored is None:
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
-    if all(k is None for *_, (_, keep), _ in prepared for k in keep):
+    if all(keep.count(None) == len(keep) for *_, (_, keep), _ in prepared):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
     for j in range(len(stored[0])):
         for (first, path, values, (static, keep), is_rot), v32 in zip(
@@ -431,7 +435,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
                   for b, (m, r, length) in enumerate(zip(m_branch.tolist(), radius.tolist(),
                                                          lengths, strict=True))]
         ids = np.arange(n_l)
-        nodes += json_entries('{"rotation":[%r,%r,%r,%r],"translation":[%r,%r,%r],'
+        nodes += json_entries(f'{{"rotation":[{_G},{_G},{_G},{_G}],"translation":[{_G},{_G},{_G}],'
                               '"children":[%d,%d],"name":"leaf_%d"}', n_l, *leaf_r.T, *leaf_t.T,
                               nla + ids, npe + ids, ids, run=True)
         nodes += [None] * (2 * n_l)
@@ -448,13 +452,14 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         del prepared, stored
         if progress is not None:
             progress(0, n_l)
-        scale_text = list(map(repr, scale.tolist()))  # written three times per lamina node
+        # As json.dumps writes the laminae that are JsonDicts; three times per lamina node.
+        scale_text = list(map(repr, scale.tolist()))
         lamina_text = f'{{"mesh":{m_lamina},"scale":[%s,%s,%s],"name":"leaf_%d_lamina"}}'
         petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
         for (lo, hi), (prepared, stored) in zip(bounds, tracks, strict=True):
             # The chunk's lamina and petiole nodes: JsonDicts where a property is set on
             # them (static, or channel by channel), else their JSON text.
-            every = all(k is None for *_, (_, keep), _ in prepared for k in keep)
+            every = all(keep.count(None) == len(keep) for *_, (_, keep), _ in prepared)
             for first, kinds, text, columns, obj in (
                     (nla, prepared[:2], lamina_text, (scale_text[lo:hi],) * 3,
                      lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
