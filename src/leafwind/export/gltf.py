@@ -49,6 +49,7 @@ The bytes are built in memory (:func:`gltf_bytes`); :func:`save_gltf` is the wri
 from __future__ import annotations
 
 import gc
+import operator
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -178,6 +179,8 @@ def _prepare(times: NDArray, values: NDArray, tol: Any, is_rot: bool,
 #: (about 1e-9 relative, finer than the float32 keys below them; a repr costs 3-4x).
 _G = "%.9g"
 
+_is_none = partial(operator.is_, None)
+
 #: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes).
 _NODE_KEYS = ("mesh", "skin", "rotation", "translation", "scale", "children", "matrix",
               "camera", "name")
@@ -298,7 +301,7 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
     accessor of every key time (``inp``, made when first needed)."""
     if stored is None:
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
-    if all(keep.count(None) == len(keep) for *_, (_, keep), _ in prepared):
+    if all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
     for j in range(len(stored[0])):
         for (first, path, values, (static, keep), is_rot), v32 in zip(
@@ -459,7 +462,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         for (lo, hi), (prepared, stored) in zip(bounds, tracks, strict=True):
             # The chunk's lamina and petiole nodes: JsonDicts where a property is set on
             # them (static, or channel by channel), else their JSON text.
-            every = all(keep.count(None) == len(keep) for *_, (_, keep), _ in prepared)
+            every = all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared)
             for first, kinds, text, columns, obj in (
                     (nla, prepared[:2], lamina_text, (scale_text[lo:hi],) * 3,
                      lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
