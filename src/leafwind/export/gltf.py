@@ -249,7 +249,7 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     widths = np.array([v.shape[2] for v in stored])
     # The moving channels' values leaf by leaf, kind by kind: _emit's order in the buffer.
     flat = np.concatenate([v.reshape(n_l, -1) for v in stored], axis=1)
-    data = flat[np.repeat(moving, n_t * widths, axis=1)]
+    data = flat.reshape(-1) if moving.all() else flat[np.repeat(moving, n_t * widths, axis=1)]
     leaf, kind = np.nonzero(moving)  # row-major: the same order
     first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
     firsts = np.array([f for f, *_ in prepared])
