@@ -123,19 +123,22 @@ def run_bake(quick: bool = False) -> list[dict]:
     return rows
 
 
+# VmHWM, not ru_maxrss: the latter keeps the high-water mark of the forked copy of this
+# (large) process across exec.
 _CHILD = r"""
-import resource, sys, time
+import sys, time
 from leafwind.cli import main
 t0 = time.perf_counter()
 if main(["export", *sys.argv[1:]]):
     raise SystemExit("leafwind export failed")
 s = time.perf_counter() - t0
-print("RESULT", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s)
+hwm = next(int(x.split()[1]) for x in open("/proc/self/status") if x.startswith("VmHWM"))
+print("RESULT", hwm * 1024, s)
 """
 
 
 def run_cli_memory(quick: bool = False) -> list[dict]:
-    """Peak resident memory (``ru_maxrss``, the interpreter, numpy and numba included) of
+    """Peak resident memory (``VmHWM``, Linux; the interpreter, numpy and numba included) of
     ``leafwind export -o s.glb`` in a fresh process: canopies of 2,000 leaves × 10 s and
     20,000 leaves × 1 s at 30 fps, as ``run_bake``; ``x_file`` is the peak over the file."""
     import subprocess
