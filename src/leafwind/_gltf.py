@@ -207,7 +207,7 @@ def _json_list(obj: JsonList, raw: list[str] | None) -> Any:
             parts.append(_dumps(_plain(items[lo:hi]))[1:-1])
             done = hi
         parts += items[done:]
-    raw.append("[" + ",".join(parts) + "]")
+    raw.append(",".join(parts))  # the brackets are put around it when spliced
     return _RAW_TOKEN % (len(raw) - 1)
 
 
@@ -478,23 +478,34 @@ class GltfPacker:
 
     @staticmethod
     def _json(doc: gl.GLTF2) -> bytes:
+        return b"".join(GltfPacker._json_parts(doc))
+
+    @staticmethod
+    def _json_parts(doc: gl.GLTF2) -> list[bytes]:
         # pygltflib's own to_json walks every object through dataclasses_json, about
         # 1 s per 10^5 objects; this walk writes the same JSON (None and empty entries
         # left out) several times faster. JsonLists' text is spliced in after json.dumps
-        # of the rest, in place of the tokens that stand for it.
+        # of the rest, in place of the tokens that stand for it: the pieces are left
+        # apart (each encoded once), to be joined once with the rest of the file.
         raw: list[str] = []
         pieces = _RAW_FOUND.split(_dumps(_plain(doc, raw)))
         if pieces[1::2] != [str(k) for k in range(len(raw))]:
             raise ExportError("a document string looks like leafwind's JSON list token")
-        pieces[1::2] = raw
-        return "".join(pieces).encode("utf-8")
+        out = []
+        for k, text in enumerate(pieces):
+            if k % 2:
+                out += [b"[", raw[k // 2].encode("utf-8"), b"]"]
+            elif text:
+                out.append(text.encode("utf-8"))
+        return out
 
     def glb(self) -> bytes:
         """The whole document as one binary glTF (``.glb``)."""
         doc, blobs, size, _ = self._finish(embed=True, stem="")
-        js = self._json(doc)
-        pad = _pad(len(js))  # spaces, as a part: no copy of the JSON
-        parts = [b"", struct.pack("<II", len(js) + pad, _CHUNK_JSON), js, b" " * pad]
+        js = self._json_parts(doc)
+        n_js = sum(len(b) for b in js)
+        pad = _pad(n_js)  # spaces; the JSON stays in pieces, joined once with the rest
+        parts = [b"", struct.pack("<II", n_js + pad, _CHUNK_JSON), *js, b" " * pad]
         if size:
             parts += [struct.pack("<II", size, _CHUNK_BIN), *blobs]
         total = 12 + sum(len(b) for b in parts)
