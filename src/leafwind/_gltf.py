@@ -280,7 +280,7 @@ class GltfPacker:
         self.doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator=generator))
         self.doc.accessors = JsonList()
         self.doc.bufferViews = JsonList()
-        self._blobs: list[bytes] = []
+        self._blobs: list[bytes | memoryview] = []  # the buffer's pieces
         self._size = 0
         self._images: list[tuple[int, bytes, str]] = []  # (image index, png, name)
         self._dedupe: dict[tuple[bytes, int | None, bool], int] = {}
@@ -367,7 +367,7 @@ class GltfPacker:
         ----------
         values : ndarray, float32, (Σ counts·widths,)
             The accessors' values one after the other, each row-major; finite (checked by
-            the caller).
+            the caller). Kept, not copied: not to be changed afterwards.
         counts, widths : array_like of int, (A,)
             Each accessor's elements (≥ 1) and components (1, 2, 3, 4, 9 or 16).
         """
@@ -396,7 +396,9 @@ class GltfPacker:
         index, view, _ = self._run
         lengths = 4 * n * k  # float32: each accessor 4-byte aligned in the view
         offsets = view["byteLength"] + np.cumsum(lengths) - lengths
-        self._blobs.append(v.tobytes())
+        # Kept as it is (the file is joined from buffer pieces): no copy; the caller's
+        # values must not change afterwards.
+        self._blobs.append(memoryview(v).cast("B"))  # len() in bytes, as the others
         self._size += 4 * v.size
         view["byteLength"] += 4 * v.size
         self._run = (index, view, self._size)
@@ -438,7 +440,7 @@ class GltfPacker:
 
     # ------------------------------------------------------------------ output
     def _finish(self, *, embed: bool,
-                stem: str) -> tuple[gl.GLTF2, list[bytes], int, dict[str, bytes]]:
+                stem: str) -> tuple[gl.GLTF2, list[bytes | memoryview], int, dict[str, bytes]]:
         # A shallow copy with fresh lists of what is changed here: the packer's own
         # document stays as it was, so glb() and gltf_files() can both be called.
         doc = copy.copy(self.doc)

@@ -211,8 +211,9 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
             inp = p.add_accessor(t32, minmax=True, dedupe=True)
         if v32 is None:
             v32 = _stored(v[None], is_rot)[0]
-        # In the view of the accessor run it follows, as _emit_chunk stores it.
-        out = p.add_accessor_run(v32.reshape(-1), [v32.shape[0]], [v32.shape[1]])
+        # In the view of the accessor run it follows, as _emit_chunk stores it; a copy, as
+        # the packer keeps it (not the whole chunk's values).
+        out = p.add_accessor_run(v32.reshape(-1).copy(), [v32.shape[0]], [v32.shape[1]])
     else:
         v = v[keep]
         if is_rot:  # kept neighbours must stay continuous in sign
