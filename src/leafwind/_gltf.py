@@ -354,7 +354,7 @@ class GltfPacker:
         return index
 
     def add_accessor_run(self, values: NDArray[np.float32], counts: ArrayLike,
-                         widths: ArrayLike) -> int:
+                         widths: ArrayLike, *, period: int | None = None) -> int:
         """Many float32 accessors at once, one after the other in one buffer view; return
         the first's index (the others follow it).
 
@@ -370,6 +370,9 @@ class GltfPacker:
             the caller). Kept, not copied: not to be changed afterwards.
         counts, widths : array_like of int, (A,)
             Each accessor's elements (≥ 1) and components (1, 2, 3, 4, 9 or 16).
+        period : int, optional
+            The counts are all equal and the widths repeat every ``period`` accessors:
+            their JSON is filled from one template per period (the same text, faster).
         """
         v = np.ascontiguousarray(values)
         n = np.asarray(counts, dtype=np.int64)
@@ -403,9 +406,18 @@ class GltfPacker:
         view["byteLength"] += 4 * v.size
         self._run = (index, view, self._size)
         # The JSON of add_accessor's JsonDicts (pygltflib's field order), at their offsets.
-        self.doc.accessors += json_entries(
-            f'{{"bufferView":{index},"byteOffset":%d,"componentType":5126,"normalized":false,'
-            '"count":%d,"type":"%s"}', n.size, offsets, n, _TYPE_NAMES[k].tolist(), run=True)
+        entry = (f'{{"bufferView":{index},"byteOffset":%d,"componentType":5126,'
+                 '"normalized":false,"count":%d,"type":"%s"}')
+        if (period is not None and n.size % period == 0 and (n == n[0]).all()
+                and (k.reshape(-1, period) == k[:period]).all()):
+            block = ",".join(entry % (-1, n[0], _TYPE[w]) for w in k[:period].tolist())
+            block = block.replace('"byteOffset":-1', '"byteOffset":%d')
+            run = json_entries(block, n.size // period, *offsets.reshape(-1, period).T,
+                               run=True)
+            self.doc.accessors += [run[0], *[None] * (n.size - 1)]
+        else:
+            self.doc.accessors += json_entries(entry, n.size, offsets, n,
+                                               _TYPE_NAMES[k].tolist(), run=True)
         return first
 
     def add_png(self, png: bytes, name: str) -> int:

@@ -252,17 +252,37 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     flat = np.concatenate([v.reshape(n_l, -1) for v in stored], axis=1)
     data = flat.reshape(-1) if moving.all() else flat[np.repeat(moving, n_t * widths, axis=1)]
     leaf, kind = np.nonzero(moving)  # row-major: the same order
-    first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
     firsts = np.array([f for f, *_ in prepared])
-    paths = np.array([path for _, path, *_ in prepared])
+    paths = [path for _, path, *_ in prepared]
     s0 = len(anim.samplers)
+    sampler = f'{{"input":{inp},"interpolation":"LINEAR","output":%d}}'
+    channel = '{"sampler":%d,"target":{"node":%d,"path":"%s"}}'
+    if moving.all():
+        # Every leaf has every kind: one template per leaf, its paths written in.
+        k = len(prepared)
+        first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind], period=k)
+        out = np.arange(first, first + leaf.size).reshape(n_l, k).T
+        anim.samplers += _runs(",".join([sampler] * k), n_l, leaf.size, *out)
+        cols = [c for j in range(k) for c in (np.arange(s0 + j, s0 + leaf.size, k),
+                                               firsts[j] + lo + np.arange(n_l))]
+        anim.channels += _runs(",".join(channel.replace('"%s"', f'"{path}"')
+                                        for path in paths), n_l, leaf.size, *cols)
+        return inp
+    first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
     # The JSON text of _emit's JsonDicts, filled from the index columns at once.
-    anim.samplers += json_entries(f'{{"input":{inp},"interpolation":"LINEAR","output":%d}}',
-                                  leaf.size, np.arange(first, first + leaf.size), run=True)
-    anim.channels += json_entries('{"sampler":%d,"target":{"node":%d,"path":"%s"}}',
-                                  leaf.size, np.arange(s0, s0 + leaf.size),
-                                  firsts[kind] + lo + leaf, paths[kind].tolist(), run=True)
+    anim.samplers += json_entries(sampler, leaf.size, np.arange(first, first + leaf.size),
+                                  run=True)
+    anim.channels += json_entries(channel, leaf.size, np.arange(s0, s0 + leaf.size),
+                                  firsts[kind] + lo + leaf,
+                                  np.array(paths)[kind].tolist(), run=True)
     return inp
+
+
+def _runs(template: str, blocks: int, entries: int, *columns: Any) -> list[Any]:
+    """``entries`` entries of a JsonList written as ``blocks`` fills of a template of
+    ``entries / blocks`` of them: one JsonRun, then None for each of the others."""
+    run = json_entries(template, blocks, *columns, run=True)
+    return [run[0], *[None] * (entries - 1)] if run else []
 
 
 def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
