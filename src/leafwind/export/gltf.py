@@ -298,17 +298,17 @@ def _stored(values: NDArray, is_rot: bool) -> NDArray[np.float32]:
 def _in_order(jobs: list[Callable[[], Any]], pool: ThreadPoolExecutor | None) -> Iterator[Any]:
     """The jobs' results in order; with a pool, the first job starts now and each next one
     while the caller works on the result before it."""
-    if pool is None:
+    if pool is None or not jobs:
         return (job() for job in jobs)
-    running = pool.submit(jobs[0]) if jobs else None
+    ahead = pool.submit(jobs[0])
 
     def results() -> Iterator[Any]:
-        nonlocal running
-        for k in range(len(jobs)):
-            assert running is not None
-            done = running.result()
-            running = pool.submit(jobs[k + 1]) if k + 1 < len(jobs) else None
+        nonlocal ahead
+        for job in jobs[1:]:
+            done = ahead.result()
+            ahead = pool.submit(job)
             yield done
+        yield ahead.result()
 
     return results()
 
