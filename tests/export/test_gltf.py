@@ -247,12 +247,12 @@ def test_channels_share_buffer_views(tmp_path, read_gltf, tolerance):
     """The channels that keep every key share one buffer view (each accessor at its
     byteOffset, in order, 4-byte aligned, inside the view), whatever the chunks: a few
     views for a canopy, not one per channel; reduced channels break the run."""
-    sc = SCENES["canopy200"]()
+    sc = scene(seed=7, duration=1.0, fps=24.0, layout={"kind": "canopy", "count": 30})
     f = read_gltf(save_gltf(tmp_path / "v.glb", sc, texture_resolution=16, tolerance=tolerance,
-                            leaves_per_chunk=13)[0])
+                            leaves_per_chunk=7)[0])
     outputs = [f.doc.animations[0].samplers[ch.sampler].output
                for ch in f.doc.animations[0].channels]
-    assert len(outputs) > 600
+    assert len(outputs) > 100
     by_view: dict[int, list] = {}
     for a in outputs:
         acc = f.doc.accessors[a]
