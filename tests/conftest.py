@@ -70,3 +70,18 @@ def wait_for(predicate, *, what: str, proc=None, timeout: float = 60.0,
 def poll():
     """:func:`wait_for`, for tests in any folder."""
     return wait_for
+
+
+@pytest.fixture(scope="session")
+def gl():
+    """One headless GL context (EGL) for the session's renders; the tests that need it skip,
+    saying why, where none can be created."""
+    from leafwind.errors import RenderError
+    from leafwind.render import create_context
+
+    try:
+        ctx = create_context()
+    except RenderError as exc:
+        pytest.skip(str(exc))
+    yield ctx
+    ctx.release()

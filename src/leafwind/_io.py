@@ -162,6 +162,29 @@ def temp_folder(target: str | os.PathLike[str], where: str | os.PathLike[str]) -
 
 
 # ------------------------------------------------------------------ checks
+def replace_folder(folder: str | os.PathLike[str], target: str | os.PathLike[str]) -> None:
+    """Rename the finished ``folder`` onto ``target`` (both on one file system): an
+    earlier ``target`` folder is moved aside first, put back if the rename fails, and
+    removed once the new one is in place. A file or a link at ``target`` is refused
+    (:class:`OSError`): only a folder is replaced by a folder."""
+    folder, target = Path(folder), Path(target)
+    old = None
+    if target.exists() or target.is_symlink():
+        if not target.is_dir() or target.is_symlink():
+            raise OSError(f"{str(target)!r} is in the way: not a folder")
+        old = folder.with_name(folder.name + ".old")
+        os.replace(target, old)
+    try:
+        os.replace(folder, target)
+    except BaseException:
+        if old is not None:
+            with contextlib.suppress(OSError):
+                os.replace(old, target)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc) or type(exc).__name__
 

@@ -19,19 +19,6 @@ def regen(request: pytest.FixtureRequest) -> bool:
 
 
 @pytest.fixture(scope="session")
-def gl():
-    from leafwind.errors import RenderError
-    from leafwind.render import create_context
-
-    try:
-        ctx = create_context()
-    except RenderError as exc:
-        pytest.skip(str(exc))
-    yield ctx
-    ctx.release()
-
-
-@pytest.fixture(scope="session")
 def scene():
     from leafwind.scene import Scene, SceneConfig
 

@@ -20,17 +20,3 @@ def browser():
         yield b
     finally:
         b.close()
-
-
-@pytest.fixture(scope="module")
-def gl():
-    """A GL context for leafwind's own renders (the silhouette the page is held to)."""
-    from leafwind.errors import RenderError
-    from leafwind.render import create_context
-
-    try:
-        ctx = create_context()
-    except RenderError as exc:
-        pytest.skip(str(exc))
-    yield ctx
-    ctx.release()

@@ -9,7 +9,6 @@ is moved aside first and removed after). A worker killed mid-job leaves only its
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 import secrets
@@ -19,6 +18,8 @@ import time
 import traceback
 from pathlib import Path
 from typing import Any
+
+from leafwind._io import replace_folder
 
 __all__ = ["PARTIAL", "file_entry", "run_job", "worker_name"]
 
@@ -105,26 +106,6 @@ def _poster_only(scene: Any, path: Path, job: Any) -> None:
     _write_png(path, path, frame)
 
 
-def _place(folder: Path, target: Path) -> None:
-    """Rename the finished ``folder`` onto ``target``; an earlier ``target`` is moved
-    aside first and removed once the new one is in place."""
-    old = None
-    if target.exists() or target.is_symlink():
-        if not target.is_dir() or target.is_symlink():
-            raise OSError(f"{str(target)!r} is in the way: not a job folder")
-        old = folder.with_name(folder.name + ".old")
-        os.replace(target, old)
-    try:
-        os.replace(folder, target)
-    except BaseException:
-        if old is not None:
-            with contextlib.suppress(OSError):
-                os.replace(old, target)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def run_job(job: dict[str, Any], outdir: str) -> dict[str, Any]:
     """Run one job (a :meth:`~leafwind.batch.Job.to_dict`) into ``outdir``; never raise.
 
@@ -143,7 +124,7 @@ def run_job(job: dict[str, Any], outdir: str) -> dict[str, Any]:
         try:
             _make_outputs(job, folder)
             shutil.rmtree(folder / ".poster-frames", ignore_errors=True)
-            _place(folder, target)
+            replace_folder(folder, target)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
         names = [o for o in job["outputs"]]

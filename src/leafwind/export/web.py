@@ -413,7 +413,7 @@ def save_web(output: str | os.PathLike[str], scene: Any, *, fmt: str | None = No
     self-contained file) or a folder (``"web"``). Atomic: the file, or the folder built
     beside it and renamed whole (an earlier folder moved aside, removed once the new one
     is in place). Returns the paths written."""
-    from leafwind._io import temp_folder, write_bytes_atomic
+    from leafwind._io import replace_folder, temp_folder, write_bytes_atomic
 
     fmt = check_web_path(output, fmt)
     payload = web_payload(scene, texture_size=texture_resolution)
@@ -432,18 +432,7 @@ def save_web(output: str | os.PathLike[str], scene: Any, *, fmt: str | None = No
                 fh.flush()
                 os.fsync(fh.fileno())
         os.chmod(stage, 0o755)
-        old = None
-        if target.exists():
-            old = stage.with_name(stage.name + ".old")
-            os.replace(target, old)
-        try:
-            os.replace(stage, target)
-        except BaseException:
-            if old is not None:
-                os.replace(old, target)
-            raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_folder(stage, target)
     except OSError as exc:
         shutil.rmtree(stage, ignore_errors=True)
         raise ExportError(f"cannot write {str(output)!r}: {exc.strerror or exc}") from None
