@@ -58,11 +58,46 @@ def test_compiled_usd_samples_equal_the_reference(name):
     np.testing.assert_allclose(fast[0], ref[0], atol=1e-12, rtol=0)   # positions
     np.testing.assert_allclose(fast[2], ref[2], atol=1e-12, rtol=0)   # scales
     q, r = fast[1], ref[1]
-    assert np.all(q[..., 3] >= 0)
-    # the same rotations; the sign is that of quat_from_mat (w ≥ 0) wherever w is not ~0
-    sign = np.where(np.sum(q * r, -1, keepdims=True) < 0, -1.0, 1.0)
-    np.testing.assert_allclose(q * sign, r, atol=1e-12, rtol=0)
-    assert np.mean(sign < 0) < 1e-3
+    # signs continuous along each track (the first key w ≥ 0), as the reference's
+    assert np.all(np.sum(q[:, 1:] * q[:, :-1], -1) >= 0) and np.all(q[:, 0, 3] >= 0)
+    np.testing.assert_allclose(q, r, atol=1e-12, rtol=0)
+    # continued from the key before: the same tracks, the signs carried on
+    prev = -fast[1][:, 35]                      # key 40, the one before 41
+    cont = _leaf_samples(sc, t, 41, 80, att, prev=prev)[1]
+    cont_ref = _leaf_samples(sc, t, 41, 80, att, prev=prev, jit=False)[1]
+    np.testing.assert_allclose(cont, -q[:, 36:], atol=1e-12, rtol=0)
+    np.testing.assert_allclose(cont_ref, -q[:, 36:], atol=1e-12, rtol=0)
+
+
+@needs_jit
+def test_compiled_usd_rows_equal_the_numpy_rows():
+    """Positions, orientations, scales, velocities, angular velocities and extents of
+    the compiled pass equal the numpy path's (float32, within a rounding)."""
+    from leafwind.export._usd_kernels import instance_rows
+    from leafwind.export.keyframes import quat_continuous
+
+    rng = np.random.default_rng(4)
+    m, k = 50, 9
+    pos = rng.normal(size=(m, k, 3))
+    quat = quat_continuous(rng.normal(size=(m, k, 4)) + np.array([0, 0, 0, 3.0]))
+    scl = rng.uniform(0.5, 2, size=(m, k, 3))
+    times = np.cumsum(rng.uniform(0.01, 0.1, k))
+    reach = rng.uniform(0.1, 1, m)
+    for s in (scl, scl[:, :1]):
+        fast = instance_rows(pos, quat, s, times, reach, velocities=True)
+        ref = instance_rows(pos, quat, s, times, reach, velocities=True, jit=False)
+        assert fast.keys() == ref.keys()
+        for name, a in fast.items():
+            if a is None:
+                assert ref[name] is None and s.shape[1] == 1 and name == "scales"
+                continue
+            assert a.dtype == np.float32 and a.shape == ref[name].shape
+            np.testing.assert_allclose(a, ref[name], rtol=2e-7, atol=1e-6, err_msg=name)
+        # the last key repeats the velocity before it
+        assert np.array_equal(fast["velocities"][-1], fast["velocities"][-2])
+    np.testing.assert_allclose(ref["velocities"][2], (pos[:, 3] - pos[:, 2])
+                               / (times[3] - times[2]), rtol=1e-6)
+
 
 
 @needs_jit

@@ -35,13 +35,21 @@ SCENES = {
 }
 
 
+#: The exports read back: every scene with instanced branches (the default), and the
+#: branch hierarchy of Xforms (``branches="xforms"``) for the scenes with several.
+EXPORTS = [*SCENES, "twig/xforms", "canopy200/xforms"]
+
+
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     out = tmp_path_factory.mktemp("usd")
     files = {}
-    for name, make in SCENES.items():
-        sc = make()
-        files[name] = (sc, save_usd(out / f"{name}.usdc", sc, texture_resolution=64)[-1])
+    for name in EXPORTS:
+        scene_name, _, layout = name.partition("/")
+        sc = SCENES[scene_name]()
+        files[name] = (sc, save_usd(out / f"{name.replace('/', '_')}.usdc", sc,
+                                    texture_resolution=64,
+                                    branches=layout or "instanced")[-1])
     return files
 
 
@@ -56,7 +64,17 @@ def _instances(stage, code: float) -> np.ndarray:
     return _mats(inst.ComputeInstanceTransformsAtTime(Usd.TimeCode(code), Usd.TimeCode(code)))
 
 
-def _branches(stage, n_b: int, code: float) -> np.ndarray:
+def _branches(stage, sc: Scene, code: float) -> np.ndarray:
+    """Every branch's world frame (B, 4, 4) read back: from the branch instancer (its
+    bark scale divided out) or from the Xform hierarchy, whichever the stage has."""
+    n_b = len(sc.rig.branches)
+    prim = stage.GetPrimAtPath("/leafwind/branches")
+    if prim:
+        m = _mats(UsdGeom.PointInstancer(prim).ComputeInstanceTransformsAtTime(
+            Usd.TimeCode(code), Usd.TimeCode(code)))
+        r = 0.5 * sc.rig.branches.thickness
+        m[:, :3, :3] /= np.stack([r, r, sc.rig.branches.length], -1)[:, None, :]
+        return m
     by_index = {}
     for prim in stage.Traverse():
         if prim.GetName().startswith("branch_"):
@@ -103,9 +121,12 @@ def _lerp_trs(m: np.ndarray, u: float) -> np.ndarray:
     return out
 
 
-def _branch_between(sc: Scene, times: np.ndarray, k: int, u: float) -> np.ndarray:
-    """Branch worlds when every branch's transform in its parent interpolates linearly."""
+def _branch_between(sc: Scene, times: np.ndarray, k: int, u: float, stage) -> np.ndarray:
+    """Branch worlds between samples: instanced, each world frame interpolates linearly;
+    as Xforms, each branch's transform in its parent does."""
     world = sc.poses(times[k:k + 2]).branch                          # (B, 2, 4, 4)
+    if stage.GetPrimAtPath("/leafwind/branches"):
+        return _lerp_trs(world, u)
     parent = sc.rig.branches.parent
     local = np.empty_like(world)
     for b in range(len(parent)):
@@ -172,7 +193,7 @@ def test_validators_catch_a_broken_stage(tmp_path):
     assert _validation_errors(Usd.Stage.Open(str(tmp_path / "bad.usda")))
 
 
-@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("name", EXPORTS)
 def test_read_back_equals_leafwind_poses_at_every_sample(exported, name):
     sc, path = exported[name]
     stage = Usd.Stage.Open(str(path))
@@ -183,7 +204,7 @@ def test_read_back_equals_leafwind_poses_at_every_sample(exported, name):
     worst = 0.0
     for k in range(n_keys):
         worst = max(worst, _err(_instances(stage, k), leaves[:, k], size),
-                    _err(_branches(stage, len(sc.rig.branches), k), branches[:, k], size))
+                    _err(_branches(stage, sc, k), branches[:, k], size))
     assert worst < 1e-5
 
 
@@ -199,8 +220,8 @@ def _between(sc: Scene, stage):
         ref = _lerp_trs(leaves[:, k:k + 2], u)
         got = _instances(stage, k + u)
         lam = max(lam, _err(got[:n], ref[:n], size),
-                  _err(_branches(stage, len(sc.rig.branches), k + u),
-                       _branch_between(sc, times, k, u), size))
+                  _err(_branches(stage, sc, k + u),
+                       _branch_between(sc, times, k, u, stage), size))
         norm_g = np.linalg.norm(got[n:, :3, :3], axis=1)
         norm_r = np.linalg.norm(ref[n:, :3, :3], axis=1)
         unit_g, unit_r = got[n:].copy(), ref[n:].copy()
@@ -212,7 +233,7 @@ def _between(sc: Scene, stage):
     return lam, pet, stretch_err, float(np.abs(np.diff(scales, axis=1)).max())
 
 
-@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("name", EXPORTS)
 def test_read_back_between_samples_is_linear_interpolation(exported, name):
     """Velocities and angular velocities make USD's extrapolation from the sample before
     equal to lerp / slerp towards the next sample; a petiole's stretch (scales, which USD
@@ -301,8 +322,7 @@ def test_looping_scene_ends_on_its_first_sample(tmp_path):
     q0 = inst.GetOrientationsfAttr().Get(Usd.TimeCode(0))
     q1 = inst.GetOrientationsfAttr().Get(Usd.TimeCode(60))
     assert all(a == b or a == -b for a, b in zip(q0, q1, strict=True))
-    n_b = len(sc.rig.branches)
-    assert np.array_equal(_branches(stage, n_b, 0), _branches(stage, n_b, 60))
+    assert np.array_equal(_branches(stage, sc, 0), _branches(stage, sc, 60))
     assert np.array_equal(_instances(stage, 0), _instances(stage, 60))
 
 
@@ -336,8 +356,9 @@ def test_key_reduction_stays_within_tolerance(tmp_path, monkeypatch, window):
     for k in range(121):  # every original key: many are not samples any more
         got = _instances(stage, k)
         lam = max(lam, np.abs(got[..., :3, 3] - leaves[:, k, :3, 3]).max())
-        lam_rot = max(lam_rot, np.abs(got[..., :3, :3] - leaves[:, k, :3, :3]).max())
-        br = max(br, np.abs(_branches(stage, len(sc.rig.branches), k)[..., :3, 3]
+        cols = np.linalg.norm(leaves[:, k, :3, :3], axis=1, keepdims=True)  # the scales
+        lam_rot = max(lam_rot, np.abs((got[..., :3, :3] - leaves[:, k, :3, :3]) / cols).max())
+        br = max(br, np.abs(_branches(stage, sc, k)[..., :3, 3]
                             - branches[:, k, :3, 3]).max())
         if k < 120:
             between = max(between, np.abs(_instances(stage, k + 0.5)
@@ -491,7 +512,7 @@ def test_instancer_extent_bounds_every_leaf(exported):
 
 
 def test_branch_prims_nest_as_leafwinds_hierarchy(exported):
-    sc, path = exported["canopy200"]
+    sc, path = exported["canopy200/xforms"]
     stage = Usd.Stage.Open(str(path))
     parent = sc.rig.branches.parent
     found = 0

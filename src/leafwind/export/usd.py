@@ -53,7 +53,6 @@ per branch. A looping scene's last sample equals its first.
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
 from collections.abc import Callable, Iterator
@@ -84,10 +83,11 @@ from leafwind.export._bake import (
     key_times,
     leaf_tracks,
 )
+from leafwind.export._usd_kernels import instance_rows
 from leafwind.export.keyframes import MAX_SPAN, quat_continuous, reduce_keys, reduce_keys_shared
 from leafwind.scene.budget import export_estimate
 
-__all__ = ["USD_SUFFIXES", "check_usd_path", "require_usd", "save_usd"]
+__all__ = ["BRANCH_LAYOUTS", "USD_SUFFIXES", "check_usd_path", "require_usd", "save_usd"]
 
 USD_SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
 
@@ -134,45 +134,48 @@ def _quat_xyzw(m: NDArray) -> NDArray[np.float64]:
 
 
 def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
-                  att: NDArray, *, jit: bool | None = None) -> tuple[NDArray, NDArray, NDArray]:
-    """Instance positions (2L, n, 3), orientations (2L, n, 4; x, y, z, w, w ≥ 0) and
-    scales (2L, n, 3) at keys ``lo:hi``: the laminae, then the petioles. ``att``: the
-    attachments made rigid (as the glTF export's leaf nodes).
+                  att: NDArray, *, prev: NDArray | None = None, branch: NDArray | None = None,
+                  jit: bool | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    """Instance positions (2L, n, 3), orientations (2L, n, 4; x, y, z, w) and scales
+    (2L, n, 3) at keys ``lo:hi``: the laminae, then the petioles. Each rotation track's
+    signs are continuous from ``prev`` (2L, 4), the key before ``lo`` (else w ≥ 0 at the
+    first key). ``att``: the attachments made rigid (as the glTF export's leaf nodes).
 
     Compiled (the default with numba): world and base frames from the pose kernels
-    (``Scene.poses``' pass; the attachments are rigid to rounding, so ``att`` is theirs),
-    the petiole and the quaternions in one pass per leaf-key, the petiole's world
-    orientation as base ⊗ petiole. ``jit=False``: the numpy reference.
+    (``Scene.poses``' pass; the attachments are rigid to rounding, so ``att`` is theirs;
+    ``branch``: its branch frames at these keys, if known), the petiole from the glTF
+    export's track kernel and the quaternions in one pass per leaf-key, the petiole's
+    world orientation as base ⊗ petiole. ``jit=False``: the numpy reference.
     """
+    from leafwind.export._usd_kernels import get_usd_kernels
     from leafwind.motion._kernels import get_kernels
 
     rig = scene.rig
     t = times[lo:hi]
     scale = np.asarray(scene.leaf_scale, dtype=np.float64)
     kern = None if jit is False else get_kernels()
-    if kern is not None and rig._engine().jit:
+    ukern = None if kern is None else get_usd_kernels()
+    if ukern is not None and rig._engine().jit:
         n, nt = len(rig.leaves), t.size
         local, world, base = (np.empty((n, nt, 4, 4)) for _ in range(3))
         rig._engine().poses_into(t, noise=np.empty((n, 3, nt)), angles=np.empty((n, nt, 3)),
                                  displacement=np.empty((n, nt, 2)), local=local,
-                                 world=world, base=base)
-        lam_t, pet_s = np.empty((n, nt, 3)), np.empty((n, nt, 3))
-        lam_r, pet_r = np.empty((n, nt, 4)), np.empty((n, nt, 4))
-        kern["leaf_tracks"](local, np.ascontiguousarray(scale),
-                            float(scene.leaf_spec.petiole_length), lam_t, lam_r, pet_r, pet_s)
-        del local, lam_t, lam_r   # the lamina's orientation is world's (flutter and all)
-        q_world, q_base = np.empty((n * nt, 4)), np.empty((n * nt, 4))
-        kern["quats"](world.reshape(-1, 4, 4), q_world)
-        kern["quats"](base.reshape(-1, 4, 4), q_base)
-        q_pet = _qmul(q_base.reshape(n, nt, 4), pet_r)
-        q_pet *= np.where(q_pet[..., 3:] < 0, -1.0, 1.0)
-        lam_s = np.broadcast_to(scale[:, None, None], (n, nt, 3))
-        pos = np.concatenate([world[..., :3, 3], base[..., :3, 3]])
-        quat = np.concatenate([q_world.reshape(n, nt, 4), q_pet])
-        return pos, quat, np.concatenate([lam_s, pet_s])
+                                 world=world, base=base, branch=branch)
+        pet_r, pet_s = np.empty((n, nt, 4)), np.empty((n, nt, 3))
+        scale = np.ascontiguousarray(scale)
+        kern["leaf_tracks"](local, scale, float(scene.leaf_spec.petiole_length),
+                            np.empty((n, nt, 3)), np.empty((n, nt, 4)), pet_r, pet_s)
+        del local
+        pos, scl = np.empty((2 * n, nt, 3)), np.empty((2 * n, nt, 3))
+        quat = np.empty((2 * n, nt, 4))
+        has_prev = prev is not None
+        ukern["leaf_instances"](world, base, pet_r, pet_s, scale,
+                                prev if has_prev else np.zeros((1, 4)), has_prev,
+                                pos, quat, scl)
+        return pos, quat, scl
     local, pet, pet_s = leaf_tracks(scene, t, jit=jit)
-    branch = rig.branches.poses(t)                                    # (B, n, 4, 4)
-    base = branch[rig.branch_index] @ att[:, None]                  # (L, n, 4, 4)
+    branch_m = rig.branches.poses(t)                                  # (B, n, 4, 4)
+    base = branch_m[rig.branch_index] @ att[:, None]                # (L, n, 4, 4)
     world = base @ local
     del local
     pet_w = base @ pet
@@ -180,7 +183,34 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     lam_s = np.broadcast_to(scale[:, None, None], (*world.shape[:2], 3))
     pos = np.concatenate([world[..., :3, 3], base[..., :3, 3]])
     quat = np.concatenate([_quat_xyzw(world), _quat_xyzw(pet_w)])
-    return pos, quat, np.concatenate([lam_s, pet_s])
+    return pos, _continuous(quat, prev), np.concatenate([lam_s, pet_s])
+
+
+def _continuous(quat: NDArray, prev: NDArray | None) -> NDArray:
+    """:func:`quat_continuous` along axis 1, starting from ``prev`` (m, 4) if given."""
+    if prev is None:
+        return quat_continuous(quat)
+    return quat_continuous(np.concatenate([prev[:, None], quat], 1))[:, 1:]
+
+
+def _branch_samples(scene: Any, times: NDArray[np.float64], frames: NDArray | None,
+                    prev: NDArray | None, *, jit: bool | None = None
+                    ) -> tuple[NDArray, NDArray]:
+    """World positions (B, n, 3) and orientations (B, n, 4; signs continuous from
+    ``prev``) of every branch at ``times``; ``frames``: :func:`branch_world` there (the
+    compiled path), else the numpy reference from ``BranchSet.poses``."""
+    from leafwind.export._usd_kernels import get_usd_kernels
+
+    ukern = None if jit is False or frames is None else get_usd_kernels()
+    if ukern is not None:
+        m, nt = frames.shape[:2]
+        pos, quat = np.empty((m, nt, 3)), np.empty((m, nt, 4))
+        has_prev = prev is not None
+        ukern["frame_instances"](np.ascontiguousarray(frames),
+                                 prev if has_prev else np.zeros((1, 4)), has_prev, pos, quat)
+        return pos, quat
+    world = scene.rig.branches.poses(times)
+    return world[..., :3, 3].copy(), _continuous(_quat_xyzw(world), prev)
 
 
 def _windows(n_keys: int, size: int) -> Iterator[tuple[int, int]]:
@@ -293,7 +323,7 @@ def _bind(prim: Any, mat: Any) -> None:
 def build_stage(scene: Any, *, texture: str, duration: float | None = None,
                 fps: float | None = None, tolerance: float | None = None,
                 loop: bool | None = None,
-                velocities: bool = True,
+                velocities: bool = True, branches: str = "instanced",
                 progress: Callable[[int, int], None] | None = None) -> Any:
     """The USD stage of ``scene`` in memory (``Usd.Stage``), its texture at ``texture``
     (an asset path, relative to the file the stage is saved as). Options as
@@ -303,6 +333,7 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     duration, fps, tolerance = check_options(scene, duration, fps, tolerance, loop, progress)
     if not isinstance(velocities, bool):
         raise ExportError(param="velocities", value=velocities, allowed="True or False")
+    check_branch_layout(branches)
     times, _ = key_times(duration, fps)
     fps = float(fps)
     n_keys = times.size
@@ -331,8 +362,13 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     reach_b, reach_l = _reach(scene, times, scale)
     tapers = bark_tapers(scene)
     tubes = {float(k): petiole_mesh(1.0, float(k), 1.0, BRANCH_SLICES) for k in np.unique(tapers)}
-    _branches(stage, scene, times, loop, tolerance, reach_b, mats["bark"],
-              [tubes[float(k)] for k in tapers])
+    branch_writer = None
+    if branches == "xforms":
+        _branches(stage, scene, times, loop, tolerance, reach_b, mats["bark"],
+                  [tubes[float(k)] for k in tapers])
+    elif len(rig.branches):
+        branch_writer = _branch_instancer(stage, scene, tapers, tubes, mats["bark"], reach_b,
+                                          tolerance=tolerance, velocities=velocities)
     parts = leaf_meshes(scene.leaf_spec, sides="upper")
     inst = UsdGeom.PointInstancer.Define(stage, "/leafwind/leaves")
     stage.DefinePrim("/leafwind/leaves/Prototypes", "Scope")
@@ -349,15 +385,65 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     leaf_pv = UsdGeom.PrimvarsAPI(inst).CreatePrimvar(
         "leafwind:leaf", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
     leaf_pv.Set(Vt.IntArray.FromNumpy(np.tile(np.arange(n_l, dtype=np.int32), 2)))
+    leaf_writer = None
     if n_l:
         rot_tol = None if tolerance is None else np.tile(tolerance / np.maximum(1.0, reach_l), 2)
         # Each prototype's reach from its origin: an instance's points lie within
         # reach × its largest scale of its position, whatever its rotation.
-        reach = np.repeat([float(np.linalg.norm(m.positions, axis=1).max())
-                           for m in (parts["lamina"], parts["petiole"])], n_l)
-        _leaves(inst, Usd, Vt, scene, times, loop, tolerance, rot_tol, velocities, reach,
-                progress)
+        reach = np.repeat([_mesh_reach(parts[p]) for p in ("lamina", "petiole")], n_l)
+        leaf_writer = _InstancerSamples(inst, reach=reach, velocities=velocities,
+                                        tolerance=tolerance, rot_tol=rot_tol)
+    if leaf_writer is not None or branch_writer is not None:
+        _sample_instancers(scene, times, loop, leaf_writer, branch_writer, progress)
     return stage
+
+
+BRANCH_LAYOUTS = ("instanced", "xforms")
+
+
+def check_branch_layout(branches: Any) -> str:
+    """``branches`` if it is one of :data:`BRANCH_LAYOUTS`."""
+    if not isinstance(branches, str) or branches not in BRANCH_LAYOUTS:
+        raise ExportError(param="branches", value=branches,
+                          allowed=" or ".join(repr(b) for b in BRANCH_LAYOUTS))
+    return branches
+
+
+def _mesh_reach(mesh: Any) -> float:
+    return float(np.linalg.norm(mesh.positions, axis=1).max())
+
+
+def _branch_instancer(stage: Any, scene: Any, tapers: NDArray, tubes: dict[float, Any],
+                      bark_mat: Any, reach_b: NDArray, *, tolerance: float | None,
+                      velocities: bool) -> _InstancerSamples:
+    """``/leafwind/branches``: every branch as an instance of its bark tube (one
+    prototype per taper), in world space, scales ``(radius, radius, length)``."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    rig = scene.rig
+    inst = UsdGeom.PointInstancer.Define(stage, "/leafwind/branches")
+    stage.DefinePrim("/leafwind/branches/Prototypes", "Scope")
+    keys = sorted(tubes)
+    protos = []
+    for j, k in enumerate(keys):
+        m = _mesh(stage, f"/leafwind/branches/Prototypes/bark_{j}", tubes[k], st=False,
+                  double_sided=False)
+        _bind(m.GetPrim(), bark_mat)
+        protos.append(m.GetPath())
+    inst.CreatePrototypesRel().SetTargets(protos)
+    index = np.searchsorted(np.asarray(keys), np.asarray(tapers, dtype=np.float64))
+    n_b = len(rig.branches)
+    inst.CreateProtoIndicesAttr(Vt.IntArray.FromNumpy(index.astype(np.int32)))
+    inst.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(n_b, dtype=np.int64)))
+    parent = UsdGeom.PrimvarsAPI(inst).CreatePrimvar(
+        "leafwind:parent", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
+    parent.Set(Vt.IntArray.FromNumpy(np.asarray(rig.branches.parent, dtype=np.int32)))
+    radius = 0.5 * np.asarray(rig.branches.thickness, dtype=np.float64)
+    scales = np.stack([radius, radius, np.asarray(rig.branches.length, np.float64)], -1)
+    reach = np.array([_mesh_reach(tubes[keys[i]]) for i in index])
+    rot_tol = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
+    return _InstancerSamples(inst, reach=reach, velocities=velocities, tolerance=tolerance,
+                             rot_tol=rot_tol, scales=scales)
 
 
 def _branches(stage: Any, scene: Any, times: NDArray, loop: bool, tolerance: float | None,
@@ -440,102 +526,137 @@ def _kept(times: NDArray, values: NDArray, tol: Any, rotation: bool) -> list[NDA
     return reduce_keys(times, values, tol_arr, rotation=rotation)
 
 
-def _leaves(inst: Any, Usd: Any, Vt: Any, scene: Any, times: NDArray, loop: bool,
-            tolerance: float | None, rot_tol: NDArray | None,
-            velocities: bool, reach: NDArray,
-            progress: Callable[[int, int], None] | None) -> None:
-    """The instancer's time samples, a window of keys at a time.
+class _InstancerSamples:
+    """One point instancer's time samples, written a window of keys at a time.
 
-    Every attribute has the same samples (see the reduction below). ``extent`` is the
-    instances' positions ± ``reach`` (2L,) × their largest scale (5 % spare for a
-    petiole's stretch), so it bounds every leaf at and between samples.
+    Every attribute has the same samples (see the module docstring on ``tolerance``).
+    ``extent`` is the instances' positions ± ``reach`` (m,) × their largest scale (5 %
+    spare for a petiole's stretch), so it bounds every instance at and between samples.
+    ``scales`` (m, 3): static scales (written once, not sampled), else None.
+    The values go straight to the layer (``Sdf``, in one change block per window), one
+    array per attribute per sample.
     """
-    n_keys = times.size
-    n_l = len(scene.rig.leaves)
-    if tolerance is None:
-        size = max(2, _CHUNK_KEYS // n_l)
-    else:
-        size = max(3, min(MAX_SPAN + 1, _REDUCE_KEYS // n_l))
-    f32 = np.float32
-    extent = inst.CreateExtentAttr()
-    positions, orients, scales = (inst.CreatePositionsAttr(), inst.CreateOrientationsfAttr(),
-                                  inst.CreateScalesAttr())
-    vel_attr = inst.CreateVelocitiesAttr() if velocities else None
-    ang_attr = inst.CreateAngularVelocitiesAttr() if velocities else None
-    att = _nearest_rigid(scene.rig.attachment)
-    first: tuple[NDArray, NDArray, NDArray] | None = None
-    first_vel: dict[str, NDArray] = {}
-    last_vel: dict[str, NDArray] = {}
-    carry: tuple[NDArray, NDArray, NDArray] | None = None
-    if progress is not None:
-        progress(0, n_keys)
 
-    def vec3(attr: Any, k: int, v: NDArray) -> None:
-        attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(v, f32)), Usd.TimeCode(float(k)))
+    def __init__(self, inst: Any, *, reach: NDArray, velocities: bool,
+                 tolerance: float | None, rot_tol: NDArray | None,
+                 scales: NDArray | None = None) -> None:
+        from pxr import Vt
 
-    def put_position(k: int, p: NDArray, s: NDArray, v: NDArray) -> None:
-        r = (1.05 * reach * np.abs(s).max(axis=1))[:, None]
-        box = np.stack([(p - r).min(axis=0), (p + r).max(axis=0)]).astype(f32)
-        vec3(extent, k, np.nextafter(box, [[-np.inf], [np.inf]], dtype=f32))
-        vec3(positions, k, p)
-        if vel_attr is not None:
-            vec3(vel_attr, k, v)
+        self.layer = inst.GetPrim().GetStage().GetRootLayer()
+        attrs = {"extent": inst.CreateExtentAttr(), "positions": inst.CreatePositionsAttr(),
+                 "orientations": inst.CreateOrientationsfAttr()}
+        scl_attr = inst.CreateScalesAttr()
+        if scales is None:
+            attrs["scales"] = scl_attr
+        else:
+            scl_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(scales, np.float32)))
+        if velocities:
+            attrs["velocities"] = inst.CreateVelocitiesAttr()
+            attrs["angular"] = inst.CreateAngularVelocitiesAttr()
+        self.paths = {k: a.GetPath() for k, a in attrs.items()}
+        self.static = None if scales is None else np.asarray(scales, np.float64)[:, None]
+        self.reach, self.velocities = reach, velocities
+        self.tolerance, self.rot_tol = tolerance, rot_tol
+        self.carry: tuple[NDArray, NDArray, NDArray | None] | None = None
+        self.first: tuple[NDArray, NDArray, NDArray | None] | None = None
+        self.first_vel: tuple[NDArray, NDArray] | None = None
 
-    def put_orientation(k: int, q: NDArray, w: NDArray) -> None:
-        orients.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(q, f32)),
-                    Usd.TimeCode(float(k)))
-        if ang_attr is not None:
-            vec3(ang_attr, k, w)
+    @property
+    def prev(self) -> NDArray | None:
+        """The orientations of the key before the next window's (signs to continue)."""
+        return None if self.carry is None else self.carry[1]
 
-    for a, b in _windows(n_keys, size):
-        lo = a if carry is None else a + 1
-        pos, quat, scl = _leaf_samples(scene, times, lo, b + 1, att)
-        if carry is not None:
-            pos = np.concatenate([carry[0][:, None], pos], 1)
-            quat = np.concatenate([carry[1][:, None], quat], 1)
-            scl = np.concatenate([carry[2][:, None], scl], 1)
-        quat = quat_continuous(quat)  # the carried first key keeps its sign
-        if first is None:
-            first = (pos[:, 0].copy(), quat[:, 0].copy(), scl[:, 0].copy())
-        if b == n_keys - 1 and loop:
-            pos[:, -1], scl[:, -1] = first[0], first[2]
-            sign = np.where(np.sum(first[1] * quat[:, -2], -1) < 0, -1.0, 1.0)
-            quat[:, -1] = first[1] * sign[:, None]
-        t = times[a:b + 1]
-        if tolerance is None:
+    def window(self, a: int, t: NDArray, pos: NDArray, quat: NDArray, scl: NDArray | None,
+               *, last: bool, loop: bool) -> None:
+        """Keys ``a … a + K − 1`` (times ``t``, (K,)) of ``pos`` (m, K', 3), ``quat``
+        (m, K', 4) and ``scl`` (m, K', 3; None with static scales), where K' is K, or
+        K − 1 after the first window (its first key is the one carried from before)."""
+        from pxr import Sdf, Vt
+
+        if self.carry is not None:
+            c = self.carry
+            pos = np.concatenate([c[0][:, None], pos], 1)
+            quat = np.concatenate([c[1][:, None], quat], 1)
+            if scl is not None:
+                scl = np.concatenate([c[2][:, None], scl], 1)
+        if self.first is None:
+            self.first = (pos[:, 0].copy(), quat[:, 0].copy(),
+                          None if scl is None else scl[:, 0].copy())
+        if last and loop:
+            pos[:, -1] = self.first[0]
+            if scl is not None:
+                scl[:, -1] = self.first[2]
+            sign = np.where(np.sum(self.first[1] * quat[:, -2], -1) < 0, -1.0, 1.0)
+            quat[:, -1] = self.first[1] * sign[:, None]
+        if self.tolerance is None:
             kept = np.arange(t.size)
         else:
             # One set for all: USD places an instance from the positions' sample at or
             # before the time and reads orientations and scales at that same sample.
-            kept = reduce_keys_shared(t, [(pos, tolerance, False), (quat, rot_tol, True),
-                                          (scl, rot_tol, False)])
-        for j, jn in itertools.pairwise(kept):
-            dt = float(t[jn] - t[j])
-            vel = (pos[:, jn] - pos[:, j]) / dt
-            ang = _angular_velocity(quat[:, j], quat[:, jn], dt)
-            first_vel.setdefault("p", vel)
-            first_vel.setdefault("r", ang)
-            last_vel.update(p=vel, r=ang)
-            put_position(a + int(j), pos[:, j], scl[:, j], vel)
-            put_orientation(a + int(j), quat[:, j], ang)
-            vec3(scales, a + int(j), scl[:, j])
-        carry = (pos[:, -1].copy(), quat[:, -1].copy(), scl[:, -1].copy())
-        del pos, quat, scl
+            chans = [(pos, self.tolerance, False), (quat, self.rot_tol, True)]
+            if scl is not None:
+                chans.append((scl, self.rot_tol, False))
+            kept = reduce_keys_shared(t, chans)
+        whole = kept.size == t.size
+        sub = (lambda x: x) if whole else (lambda x: x[:, kept])
+        rows = instance_rows(sub(pos), sub(quat), self.static if scl is None else sub(scl),
+                             t[kept], self.reach, velocities=self.velocities)
+        if self.first_vel is None and self.velocities:
+            self.first_vel = (rows["velocities"][0].copy(), rows["angular"][0].copy())
+        if last and loop and self.velocities:
+            rows["velocities"][-1], rows["angular"][-1] = self.first_vel
+        n_rows = kept.size if last else kept.size - 1
+        layer, paths = self.layer, self.paths
+        arrays = {"extent": Vt.Vec3fArray, "positions": Vt.Vec3fArray,
+                  "orientations": Vt.QuatfArray, "scales": Vt.Vec3fArray,
+                  "velocities": Vt.Vec3fArray, "angular": Vt.Vec3fArray}
+        with Sdf.ChangeBlock():
+            for name, path in paths.items():
+                values, make = rows[name], arrays[name].FromNumpy
+                for j in range(n_rows):
+                    layer.SetTimeSample(path, float(a + int(kept[j])), make(values[j]))
+        self.carry = (pos[:, -1].copy(), quat[:, -1].copy(),
+                      None if scl is None else scl[:, -1].copy())
+
+
+def _sample_instancers(scene: Any, times: NDArray, loop: bool,
+                       leaves: _InstancerSamples | None, branches: _InstancerSamples | None,
+                       progress: Callable[[int, int], None] | None) -> None:
+    """The instancers' time samples, a window of keys at a time (bounded memory): the
+    leaves' and, with instanced branches, the branches' from the same branch frames."""
+    n_keys = times.size
+    rig = scene.rig
+    n = 2 * len(rig.leaves) + (0 if branches is None else len(rig.branches))
+    if leaves is not None and leaves.tolerance is not None:
+        size = max(3, min(MAX_SPAN + 1, _REDUCE_KEYS // max(1, n)))
+    else:
+        size = max(2, _CHUNK_KEYS // max(1, n))
+    att = _nearest_rigid(rig.attachment)
+    if progress is not None:
+        progress(0, n_keys)
+    for a, b in _windows(n_keys, size):
+        lo = a if (leaves or branches).carry is None else a + 1  # type: ignore[union-attr]
+        t_new = times[lo:b + 1]
+        frames = branch_world(rig, t_new)
+        last = b == n_keys - 1
+        if branches is not None:
+            bpos, bquat = _branch_samples(scene, t_new, frames, branches.prev)
+            branches.window(a, times[a:b + 1], bpos, bquat, None, last=last, loop=loop)
+            del bpos, bquat
+        if leaves is not None:
+            pos, quat, scl = _leaf_samples(scene, times, lo, b + 1, att, prev=leaves.prev,
+                                           branch=frames)
+            leaves.window(a, times[a:b + 1], pos, quat, scl, last=last, loop=loop)
+            del pos, quat, scl
         if progress is not None:
             progress(b + 1, n_keys)
-    if carry is None or len(last_vel) < 2:  # cannot happen: at least 2 keys
-        raise ExportError("no time samples to write")
-    end = first_vel if loop else last_vel
-    put_position(n_keys - 1, carry[0], carry[2], end["p"])
-    put_orientation(n_keys - 1, carry[1], end["r"])
-    vec3(scales, n_keys - 1, carry[2])
 
 
 # --------------------------------------------------------------------------- files
 def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None = None,
              fps: float | None = None, tolerance: float | None = None,
              loop: bool | None = None, texture_resolution: int = 512,
-             velocities: bool = True,
+             velocities: bool = True, branches: str = "instanced",
              progress: Callable[[int, int], None] | None = None,
              max_memory: int | str | None = None,
              max_leaf_frames: int | None = MAX_LEAF_FRAMES) -> list[Path]:
@@ -565,6 +686,12 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
         follow lerp / slerp exactly but ``scales`` hold: the petiole's stretch keeps the
         earlier sample's value (off by its change over one sample, about 1e-4 of its
         length). False: plain linear interpolation of every attribute, no motion blur.
+    branches : {"instanced", "xforms"}
+        ``"instanced"``: every branch an instance of its bark tube in one point instancer
+        (world space; the parent recorded in the primvar ``leafwind:parent``), fast at
+        any size. ``"xforms"``: one animated ``Xform`` per branch, nested as leafwind's
+        hierarchy, for editing single branches (a scalar sample per branch per key: about
+        10× slower on a 20,000-leaf canopy). See ``docs/usd.md``.
     progress : callable, optional
         ``progress(done, total)`` over the time samples baked.
     max_memory : int or str, optional
@@ -588,6 +715,7 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
     if not _is_scene(scene):
         raise ExportError(param="scene", value=type(scene).__name__,
                           allowed="a leafwind.scene.Scene")
+    check_branch_layout(branches)
     key_times(scene.config.duration if duration is None else duration,
               scene.config.fps if fps is None else fps)           # checked before the budget
     check_estimate(export_estimate(scene, duration=duration, fps=fps, texture_resolution=res,
@@ -600,7 +728,7 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
     side = side_name(f"{target.name}.leaf", png, ".png")
     stage = build_stage(scene, texture=f"./{side}", duration=duration, fps=fps,
                         tolerance=tolerance, loop=loop, velocities=velocities,
-                        progress=progress)
+                        branches=branches, progress=progress)
     layer = stage.GetRootLayer()
     if suffix == ".usdz":
         work = temp_folder(target, target.parent)

@@ -1,0 +1,242 @@
+"""The USD export's per-sample arrays: compiled kernels (numba) and their numpy reference.
+
+A ``UsdGeomPointInstancer`` stores one array per attribute per time sample, so a window
+of keys is turned into time-major float32 rows ``(K, m, k)`` that go to USD one call per
+sample: positions, orientations (x, y, z, w, signs continuous over time), scales, the
+forward-difference velocities and angular velocities to the next sample, and the extent.
+
+:func:`instance_rows` is the one definition: compiled where numba is (one pass per
+instance-key), else the numpy expression of the same maths; the two agree to float
+rounding (a test checks them against each other). The compiled leaf and branch passes
+(:func:`leaf_instances`, :func:`frame_instances`) take what the pose kernels give
+(``WorldPoseEngine.poses_into`` and the glTF export's ``leaf_tracks`` kernel) and are
+checked against ``leafwind.export.usd._leaf_samples(jit=False)``.
+
+References
+----------
+Pixar, *UsdGeomPointInstancer* (instance transform: scale, then orientation, then
+position; velocities and angular velocities extrapolate from the sample at or before
+the time).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from leafwind._jit import JIT_OPTIONS, LazyKernel
+from leafwind.motion._kernels import _quat  # rebound to its compiled form by _build
+
+__all__ = ["get_usd_kernels", "instance_rows"]
+
+
+def _leaf_instances(world, base, pet_r, pet_s, scale, prev, has_prev, pos, quat, scl,
+                    ):  # pragma: no cover - compiled by numba
+    """Leaves' instances (laminae 0 … n − 1, petioles n … 2n − 1) over nt keys.
+
+    ``world``, ``base`` (n, nt, 4, 4); ``pet_r`` (n, nt, 4) the petiole's rotation in
+    the leaf frame and ``pet_s`` (n, nt, 3) its scale (the ``leaf_tracks`` kernel);
+    ``scale`` (n,). Out: ``pos``, ``scl`` (2n, nt, 3), ``quat`` (2n, nt, 4): the lamina's
+    rotation is world's, the petiole's base ⊗ petiole (w ≥ 0 each, then signs continuous
+    from ``prev`` (2n, 4) where ``has_prev``, else from the first key).
+    """
+    n, nt = world.shape[0], world.shape[1]
+    for i in range(n):
+        s = scale[i]
+        for part in range(2):
+            r = i + part * n
+            px = py = pz = pw = 0.0
+            if has_prev:
+                px, py, pz, pw = prev[r, 0], prev[r, 1], prev[r, 2], prev[r, 3]
+            for f in range(nt):
+                m = world[i, f] if part == 0 else base[i, f]
+                pos[r, f, 0] = m[0, 3]
+                pos[r, f, 1] = m[1, 3]
+                pos[r, f, 2] = m[2, 3]
+                x, y, z, w = _quat(m[0, 0], m[0, 1], m[0, 2], m[1, 0], m[1, 1], m[1, 2],
+                                   m[2, 0], m[2, 1], m[2, 2])
+                if part == 0:
+                    scl[r, f, 0] = s
+                    scl[r, f, 1] = s
+                    scl[r, f, 2] = s
+                else:
+                    bx, by, bz, bw = pet_r[i, f, 0], pet_r[i, f, 1], pet_r[i, f, 2], pet_r[i, f, 3]
+                    x, y, z, w = (w * bx + x * bw + y * bz - z * by,
+                                  w * by - x * bz + y * bw + z * bx,
+                                  w * bz + x * by - y * bx + z * bw,
+                                  w * bw - x * bx - y * by - z * bz)
+                    if w < 0.0:
+                        x, y, z, w = -x, -y, -z, -w
+                    scl[r, f, 0] = pet_s[i, f, 0]
+                    scl[r, f, 1] = pet_s[i, f, 1]
+                    scl[r, f, 2] = pet_s[i, f, 2]
+                if (f > 0 or has_prev) and x * px + y * py + z * pz + w * pw < 0.0:
+                    x, y, z, w = -x, -y, -z, -w
+                quat[r, f, 0], quat[r, f, 1], quat[r, f, 2], quat[r, f, 3] = x, y, z, w
+                px, py, pz, pw = x, y, z, w
+
+
+def _frame_instances(frames, prev, has_prev, pos, quat):  # pragma: no cover - numba
+    """Translations (m, nt, 3) and rotations (m, nt, 4; signs continuous as above) of
+    frames given as their rows 0-2, (m, nt, 12)."""
+    m, nt = frames.shape[0], frames.shape[1]
+    for r in range(m):
+        px = py = pz = pw = 0.0
+        if has_prev:
+            px, py, pz, pw = prev[r, 0], prev[r, 1], prev[r, 2], prev[r, 3]
+        for f in range(nt):
+            a = frames[r, f]
+            pos[r, f, 0], pos[r, f, 1], pos[r, f, 2] = a[3], a[7], a[11]
+            x, y, z, w = _quat(a[0], a[1], a[2], a[4], a[5], a[6], a[8], a[9], a[10])
+            if (f > 0 or has_prev) and x * px + y * py + z * pz + w * pw < 0.0:
+                x, y, z, w = -x, -y, -z, -w
+            quat[r, f, 0], quat[r, f, 1], quat[r, f, 2], quat[r, f, 3] = x, y, z, w
+            px, py, pz, pw = x, y, z, w
+
+
+def _instance_rows(pos, quat, scl, times, reach, vel, p_out, q_out, s_out, v_out, w_out,
+                   box):  # pragma: no cover - compiled by numba
+    """See :func:`instance_rows` (``scl`` (m, K, 3), or (m, 1, 3) for static scales)."""
+    m, nk = pos.shape[0], pos.shape[1]
+    deg = 180.0 / math.pi
+    varying = scl.shape[1] == nk
+    for j in range(nk):
+        lo0 = lo1 = lo2 = math.inf
+        hi0 = hi1 = hi2 = -math.inf
+        jn = j + 1 if j + 1 < nk else j
+        jp = jn - 1
+        dt = times[jn] - times[jp]
+        js = j if varying else 0
+        for i in range(m):
+            x, y, z = pos[i, j, 0], pos[i, j, 1], pos[i, j, 2]
+            p_out[j, i, 0], p_out[j, i, 1], p_out[j, i, 2] = x, y, z
+            for c in range(4):
+                q_out[j, i, c] = quat[i, j, c]
+            s0, s1, s2 = scl[i, js, 0], scl[i, js, 1], scl[i, js, 2]
+            if varying:
+                s_out[j, i, 0], s_out[j, i, 1], s_out[j, i, 2] = s0, s1, s2
+            big = max(abs(s0), abs(s1), abs(s2))
+            rr = 1.05 * reach[i] * big
+            lo0, lo1, lo2 = min(lo0, x - rr), min(lo1, y - rr), min(lo2, z - rr)
+            hi0, hi1, hi2 = max(hi0, x + rr), max(hi1, y + rr), max(hi2, z + rr)
+            if vel:
+                for c in range(3):
+                    v_out[j, i, c] = (pos[i, jn, c] - pos[i, jp, c]) / dt
+                # d = q1 · conj(q0): the turn from key jp to key jn, world frame.
+                ax, ay, az, aw = quat[i, jp, 0], quat[i, jp, 1], quat[i, jp, 2], quat[i, jp, 3]
+                bx, by, bz, bw = quat[i, jn, 0], quat[i, jn, 1], quat[i, jn, 2], quat[i, jn, 3]
+                ax, ay, az = -ax, -ay, -az
+                dx = bw * ax + bx * aw + by * az - bz * ay
+                dy = bw * ay - bx * az + by * aw + bz * ax
+                dz = bw * az + bx * ay - by * ax + bz * aw
+                dw = bw * aw - bx * ax - by * ay - bz * az
+                if dw < 0.0:
+                    dx, dy, dz, dw = -dx, -dy, -dz, -dw
+                sn = math.sqrt(dx * dx + dy * dy + dz * dz)
+                f = 2.0 * math.atan2(sn, dw) * deg / dt / (sn if sn > 0.0 else 1.0)
+                w_out[j, i, 0], w_out[j, i, 1], w_out[j, i, 2] = dx * f, dy * f, dz * f
+        box[j, 0, 0], box[j, 0, 1], box[j, 0, 2] = lo0, lo1, lo2
+        box[j, 1, 0], box[j, 1, 1], box[j, 1, 2] = hi0, hi1, hi2
+
+
+def _build(numba):
+    from leafwind.motion import _kernels as motion
+
+    if motion.get_kernels() is None:   # compiles the shared helpers (_quat) first
+        return None
+    glb = globals()
+    glb["_quat"] = motion._quat
+    opts = JIT_OPTIONS
+    return {"leaf_instances": numba.njit(**opts)(_leaf_instances),
+            "frame_instances": numba.njit(**opts)(_frame_instances),
+            "instance_rows": numba.njit(**opts)(_instance_rows)}
+
+
+_KERNELS = LazyKernel(_build)
+
+
+def get_usd_kernels() -> dict | None:
+    """The compiled kernels (compiled on first call), or None without numba / with
+    ``LEAFWIND_NO_JIT=1``."""
+    return _KERNELS.get()
+
+
+def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
+                  reach: NDArray, *, velocities: bool, jit: bool | None = None
+                  ) -> dict[str, NDArray]:
+    """Time-major float32 sample rows of ``m`` instances at ``K`` keys.
+
+    Parameters
+    ----------
+    pos : ndarray of shape (m, K, 3)
+    quat : ndarray of shape (m, K, 4)
+        (x, y, z, w), signs continuous along K.
+    scl : ndarray of shape (m, K, 3) or (m, 1, 3)
+        Scales (the second form: the same at every key, no ``scales`` rows made).
+    times : ndarray of shape (K,)
+        Strictly increasing.
+    reach : ndarray of shape (m,)
+        Each prototype's farthest point from its origin at unit scale.
+    velocities : bool
+        Also the velocities (m/s) and angular velocities (degrees/s, world frame) from
+        each key to the next (the last key repeats the one before).
+    jit : bool, optional
+        False: the numpy path (the reference).
+
+    Returns
+    -------
+    dict
+        ``positions`` (K, m, 3), ``orientations`` (K, m, 4), ``scales`` (K, m, 3) or None,
+        ``velocities`` / ``angular`` (K, m, 3) or None, float32; ``extent`` (K, 2, 3)
+        float32, each instance's position ± 1.05 × reach × its largest scale, rounded
+        outwards.
+    """
+    m, nk = pos.shape[:2]
+    f32 = np.float32
+    varying = scl.shape[1] == nk
+    kern = None if jit is False else get_usd_kernels()
+    if kern is not None:
+        out = {"positions": np.empty((nk, m, 3), f32), "orientations": np.empty((nk, m, 4), f32),
+               "scales": np.empty((nk, m, 3), f32) if varying else None,
+               "velocities": np.empty((nk, m, 3), f32) if velocities else None,
+               "angular": np.empty((nk, m, 3), f32) if velocities else None}
+        box = np.empty((nk, 2, 3))
+        dummy = np.empty((1, 1, 3), f32)
+        kern["instance_rows"](
+            np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(quat, np.float64),
+            np.ascontiguousarray(scl, np.float64), np.ascontiguousarray(times, np.float64),
+            np.ascontiguousarray(reach, np.float64), bool(velocities),
+            out["positions"], out["orientations"],
+            dummy if out["scales"] is None else out["scales"],
+            dummy if out["velocities"] is None else out["velocities"],
+            dummy if out["angular"] is None else out["angular"], box)
+    else:
+        out = _rows_numpy(pos, quat, scl, times, velocities)
+        r = (1.05 * reach[:, None] * np.abs(scl).max(axis=2)).T[..., None]   # (K|1, m, 1)
+        p = np.swapaxes(pos, 0, 1)
+        box = np.stack([(p - r).min(axis=1), (p + r).max(axis=1)], axis=1)
+    out["extent"] = np.nextafter(box.astype(f32), np.array([[-np.inf], [np.inf]], f32))
+    return out
+
+
+def _rows_numpy(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
+                velocities: bool) -> dict[str, NDArray | None]:
+    from leafwind.export.usd import _angular_velocity
+
+    nk = pos.shape[1]
+    f32 = np.float32
+    out: dict[str, NDArray | None] = {
+        "positions": np.swapaxes(pos, 0, 1).astype(f32),
+        "orientations": np.swapaxes(quat, 0, 1).astype(f32),
+        "scales": np.swapaxes(scl, 0, 1).astype(f32) if scl.shape[1] == nk else None,
+        "velocities": None, "angular": None}
+    if velocities:
+        nxt = np.minimum(np.arange(nk) + 1, nk - 1)
+        prv = nxt - 1
+        dt = (times[nxt] - times[prv])[None, :, None]
+        out["velocities"] = np.swapaxes((pos[:, nxt] - pos[:, prv]) / dt, 0, 1).astype(f32)
+        ang = _angular_velocity(quat[:, prv], quat[:, nxt], dt)
+        out["angular"] = np.swapaxes(ang, 0, 1).astype(f32)
+    return out
