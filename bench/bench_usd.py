@@ -4,6 +4,11 @@ For procedural canopies of 2,000 and 20,000 leaves over 1 s at 30 fps (31 keys),
 2,000 leaves over 10 s (301 keys: glTF's fixed cost per channel spread over more keys), each
 written to a file (``.usdc``, and ``.glb`` for comparison, the leaf texture at 64 px):
 
+``x_world``
+    The export's time as a ratio to ``Rig.world(times, out=buf)`` at the same keys (the
+    compiled pose update; issue 19's target: ≤ 8× for USD), interleaved in the same run.
+    ``usd_xforms`` is the USD export with ``branches="xforms"`` (one animated Xform per
+    branch, the layout for editing single branches) for comparison.
 ``bytes_per_leaf_key``
     The file's size over leaves × keys (USD carries lamina and petiole instances, each
     with position, orientation, scale, velocity and angular velocity per key).
@@ -39,10 +44,11 @@ def _scene(n: int, duration: float):
 
 
 def _save(fmt: str, sc, path: Path) -> None:
-    if fmt == "usd":
+    if fmt in ("usd", "usd_xforms"):
         from leafwind.export.usd import save_usd
 
-        save_usd(path, sc, texture_resolution=64)
+        save_usd(path, sc, texture_resolution=64,
+                 branches="xforms" if fmt == "usd_xforms" else "instanced")
     else:
         from leafwind.export.gltf import save_gltf
 
@@ -91,20 +97,28 @@ def run(quick: bool = False) -> list[dict]:
         for n, duration in CASES[:1] if quick else CASES:
             sc = _scene(n, duration)
             times = np.arange(round(duration * FPS) + 1) / FPS
-            paths = {"usd": Path(folder) / "s.usdc", "gltf": Path(folder) / "s.glb"}
-            fns = {"poses": lambda sc=sc, t=times: sc.poses(t),
+            paths = {"usd": Path(folder) / "s.usdc", "usd_xforms": Path(folder) / "x.usdc",
+                     "gltf": Path(folder) / "s.glb"}
+            buf = np.empty((n, times.size, 4, 4))
+            fns = {"world": lambda sc=sc, t=times, buf=buf: sc.rig.world(t, out=buf),
+                   "poses": lambda sc=sc, t=times: sc.poses(t),
                    "usd": lambda sc=sc, p=paths: _save("usd", sc, p["usd"]),
+                   "usd_xforms": lambda sc=sc, p=paths: _save("usd_xforms", sc, p["usd_xforms"]),
                    "gltf": lambda sc=sc, p=paths: _save("gltf", sc, p["gltf"])}
-            best = interleaved_min(fns, repeats=1 if quick or n * times.size > 100_000 else 2)
+            best = interleaved_min(fns, repeats=2 if quick or n * times.size > 100_000 else 3)
+            del buf
             leaf_keys = n * times.size
-            for fmt in ("usd", "gltf"):
+            for fmt in ("usd", "usd_xforms", "gltf"):
                 size = paths[fmt].stat().st_size
-                peak = _peak(fmt, n, duration, folder)
+                peak = None if fmt == "usd_xforms" else _peak(fmt, n, duration, folder)
                 rows.append({
                     "bench": "usd", "case": fmt, "leaves": n, "keys": int(times.size),
                     "bytes_per_leaf_key": size / leaf_keys,
                     "us_per_leaf_key": 1e6 * best[fmt] / leaf_keys,
+                    "ns_world": 1e9 * best["world"] / leaf_keys,
+                    "x_world": best[fmt] / best["world"],
                     "x_poses": best[fmt] / best["poses"],
-                    "MB": size / 1e6, "peak_MB": peak / 1e6, "x_file": peak / size,
+                    "MB": size / 1e6, "peak_MB": None if peak is None else peak / 1e6,
+                    "x_file": None if peak is None else peak / size,
                 })
     return rows

@@ -373,7 +373,7 @@ def test_chunks_do_not_change_the_stage(tmp_path, monkeypatch):
 
     sc = SCENES["twig"]()
     whole = save_usd(tmp_path / "whole.usda", sc, texture_resolution=32)[-1].read_text()
-    monkeypatch.setattr(usd, "_CHUNK_KEYS", 7)   # one key at a time
+    monkeypatch.setattr(usd, "_WINDOW_KEYS", 7)   # one key at a time
     chunked = save_usd(tmp_path / "chunk.usda", sc, texture_resolution=32)[-1].read_text()
     assert chunked.replace("chunk.usda", "whole.usda") == whole
 
@@ -381,7 +381,7 @@ def test_chunks_do_not_change_the_stage(tmp_path, monkeypatch):
 def test_progress_reports_every_sample(tmp_path, monkeypatch):
     import leafwind.export.usd as usd
 
-    monkeypatch.setattr(usd, "_CHUNK_KEYS", 70)   # 10 keys at a time for 7 leaves
+    monkeypatch.setattr(usd, "_WINDOW_KEYS", 140)   # 10 keys at a time: 12 instances, 1 branch
     calls = []
     save_usd(tmp_path / "p.usdc", SCENES["twig"](), texture_resolution=32,
              progress=lambda d, t: calls.append((d, t)))

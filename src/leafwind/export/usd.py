@@ -69,7 +69,6 @@ from leafwind._io import FileSet, check_writable, temp_folder
 from leafwind._validate import check_int
 from leafwind.errors import ExportError
 from leafwind.export._bake import (
-    _CHUNK_KEYS,
     BRANCH_SLICES,
     _bake_branches,
     _close_loop,
@@ -90,6 +89,10 @@ from leafwind.scene.budget import export_estimate
 __all__ = ["BRANCH_LAYOUTS", "USD_SUFFIXES", "check_usd_path", "require_usd", "save_usd"]
 
 USD_SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
+
+#: Instance-keys baked at once (a lamina or petiole or branch at a key; about 500 bytes
+#: each): fresh arrays for a few keys at a time cost their page faults again and again.
+_WINDOW_KEYS = 1 << 17
 
 #: Leaf-keys held at once while reducing keys: windows of ``_REDUCE_KEYS // leaves``
 #: keys (at least 3), about 140 bytes each.
@@ -134,12 +137,14 @@ def _quat_xyzw(m: NDArray) -> NDArray[np.float64]:
 
 
 def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
-                  att: NDArray, *, prev: NDArray | None = None, branch: NDArray | None = None,
-                  jit: bool | None = None) -> tuple[NDArray, NDArray, NDArray]:
+                  att: NDArray | None, *, prev: NDArray | None = None,
+                  branch: NDArray | None = None, jit: bool | None = None
+                  ) -> tuple[NDArray, NDArray, NDArray]:
     """Instance positions (2L, n, 3), orientations (2L, n, 4; x, y, z, w) and scales
     (2L, n, 3) at keys ``lo:hi``: the laminae, then the petioles. Each rotation track's
     signs are continuous from ``prev`` (2L, 4), the key before ``lo`` (else w ≥ 0 at the
-    first key). ``att``: the attachments made rigid (as the glTF export's leaf nodes).
+    first key). ``att``: the attachments made rigid (as the glTF export's leaf nodes;
+    only the numpy path reads them).
 
     Compiled (the default with numba): world and base frames from the pose kernels
     (``Scene.poses``' pass; the attachments are rigid to rounding, so ``att`` is theirs;
@@ -173,6 +178,8 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
                                 prev if has_prev else np.zeros((1, 4)), has_prev,
                                 pos, quat, scl)
         return pos, quat, scl
+    if att is None:
+        att = _nearest_rigid(rig.attachment)
     local, pet, pet_s = leaf_tracks(scene, t, jit=jit)
     branch_m = rig.branches.poses(t)                                  # (B, n, 4, 4)
     base = branch_m[rig.branch_index] @ att[:, None]                # (L, n, 4, 4)
@@ -324,10 +331,11 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
                 fps: float | None = None, tolerance: float | None = None,
                 loop: bool | None = None,
                 velocities: bool = True, branches: str = "instanced",
-                progress: Callable[[int, int], None] | None = None) -> Any:
-    """The USD stage of ``scene`` in memory (``Usd.Stage``), its texture at ``texture``
-    (an asset path, relative to the file the stage is saved as). Options as
-    :func:`save_usd`."""
+                progress: Callable[[int, int], None] | None = None,
+                layer: Any = None) -> Any:
+    """The USD stage of ``scene`` (``Usd.Stage``), its texture at ``texture`` (an asset
+    path, relative to the file the stage is saved as), built on ``layer`` (an empty
+    ``Sdf.Layer``; default a new one in memory). Options as :func:`save_usd`."""
     _, Sdf, Usd, UsdGeom, _, _, Vt = _pxr()
     from leafwind.geometry import leaf_meshes, petiole_mesh
     duration, fps, tolerance = check_options(scene, duration, fps, tolerance, loop, progress)
@@ -341,7 +349,7 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     n_l = len(rig.leaves)
     loop = _loop_flag(rig, float(times[-1]), loop)
 
-    stage = Usd.Stage.CreateInMemory()
+    stage = Usd.Stage.CreateInMemory() if layer is None else Usd.Stage.Open(layer)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     stage.SetTimeCodesPerSecond(fps)
@@ -440,7 +448,7 @@ def _branch_instancer(stage: Any, scene: Any, tapers: NDArray, tubes: dict[float
     parent.Set(Vt.IntArray.FromNumpy(np.asarray(rig.branches.parent, dtype=np.int32)))
     radius = 0.5 * np.asarray(rig.branches.thickness, dtype=np.float64)
     scales = np.stack([radius, radius, np.asarray(rig.branches.length, np.float64)], -1)
-    reach = np.array([_mesh_reach(tubes[keys[i]]) for i in index])
+    reach = np.array([_mesh_reach(tubes[k]) for k in keys])[index]
     rot_tol = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
     return _InstancerSamples(inst, reach=reach, velocities=velocities, tolerance=tolerance,
                              rot_tol=rot_tol, scales=scales)
@@ -630,8 +638,8 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
     if leaves is not None and leaves.tolerance is not None:
         size = max(3, min(MAX_SPAN + 1, _REDUCE_KEYS // max(1, n)))
     else:
-        size = max(2, _CHUNK_KEYS // max(1, n))
-    att = _nearest_rigid(rig.attachment)
+        size = max(2, _WINDOW_KEYS // max(1, n))
+    att = None   # the numpy path's rigid attachments, made on first use
     if progress is not None:
         progress(0, n_keys)
     for a, b in _windows(n_keys, size):
@@ -644,6 +652,8 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
             branches.window(a, times[a:b + 1], bpos, bquat, None, last=last, loop=loop)
             del bpos, bquat
         if leaves is not None:
+            if att is None and frames is None:
+                att = _nearest_rigid(rig.attachment)
             pos, quat, scl = _leaf_samples(scene, times, lo, b + 1, att, prev=leaves.prev,
                                            branch=frames)
             leaves.window(a, times[a:b + 1], pos, quat, scl, last=last, loop=loop)
@@ -726,16 +736,15 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
     # Named after the whole file name: a .gltf or another USD file of the same stem in the
     # folder keeps its own texture when this one replaces an older version of its own.
     side = side_name(f"{target.name}.leaf", png, ".png")
-    stage = build_stage(scene, texture=f"./{side}", duration=duration, fps=fps,
-                        tolerance=tolerance, loop=loop, velocities=velocities,
-                        branches=branches, progress=progress)
-    layer = stage.GetRootLayer()
+    options = {"texture": f"./{side}", "duration": duration, "fps": fps,
+               "tolerance": tolerance, "loop": loop, "velocities": velocities,
+               "branches": branches, "progress": progress}
     if suffix == ".usdz":
         work = temp_folder(target, target.parent)
         try:
             inner = work / f"{target.stem}.usdc"
             (work / side).write_bytes(png)
-            _export(layer, inner, "usdc")
+            _write_stage(inner, "usdc", scene, options)
             with FileSet() as fs:
                 tmp = fs.add(target, suffix=suffix)
                 if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(inner)), str(tmp)):
@@ -748,8 +757,20 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
         tmp = fs.add(target, suffix=suffix)
         tmp_png = fs.add(side_path)
         tmp_png.write_bytes(png)
-        _export(layer, tmp, "usda" if suffix == ".usda" else "usdc")
+        _write_stage(tmp, "usda" if suffix == ".usda" else "usdc", scene, options)
     return [side_path, target]
+
+
+def _write_stage(path: Path, fmt: str, scene: Any, options: dict[str, Any]) -> None:
+    """Build the stage on a layer of its own file and save it there: a crate layer
+    written where it was made costs about half of exporting an in-memory stage."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.CreateNew(str(path), args={"format": fmt})
+    if not layer:
+        raise ExportError(f"cannot write {str(path)!r}: USD could not create the layer")
+    build_stage(scene, layer=layer, **options)
+    _export(layer, path, fmt)
 
 
 def _is_scene(scene: Any) -> bool:
@@ -759,5 +780,7 @@ def _is_scene(scene: Any) -> bool:
 
 
 def _export(layer: Any, path: Path, fmt: str) -> None:
-    if not layer.Export(str(path), args={"format": fmt}):
+    """Write ``layer`` to ``path``: saved where it was made, else exported."""
+    same = os.path.abspath(layer.realPath or "") == os.path.abspath(path)
+    if not (layer.Save() if same else layer.Export(str(path), args={"format": fmt})):
         raise ExportError(f"cannot write {str(path)!r}: USD could not export the stage")
