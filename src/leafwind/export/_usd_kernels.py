@@ -22,6 +22,9 @@ the time).
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,24 +32,25 @@ from numpy.typing import NDArray
 from leafwind._jit import JIT_OPTIONS, LazyKernel
 from leafwind.motion._kernels import _quat  # rebound to its compiled form by _build
 
-__all__ = ["get_usd_kernels", "instance_rows"]
+__all__ = ["get_usd_kernels", "in_threads", "instance_rows", "split"]
 
 
-def _leaf_instances(world, base, pet_r, pet_s, scale, prev, has_prev, pos, quat, scl,
-                    ):  # pragma: no cover - compiled by numba
-    """Leaves' instances (laminae 0 … n − 1, petioles n … 2n − 1) over nt keys.
+def _leaf_instances(world, base, pet_r, pet_s, scale, prev, has_prev, lo, n_all, pos, quat,
+                    scl):  # pragma: no cover - compiled by numba
+    """Instances of leaves ``lo … lo + n − 1`` of ``n_all`` (laminae at rows ``lo + i``,
+    petioles at ``n_all + lo + i``) over nt keys.
 
     ``world``, ``base`` (n, nt, 4, 4); ``pet_r`` (n, nt, 4) the petiole's rotation in
     the leaf frame and ``pet_s`` (n, nt, 3) its scale (the ``leaf_tracks`` kernel);
-    ``scale`` (n,). Out: ``pos``, ``scl`` (2n, nt, 3), ``quat`` (2n, nt, 4): the lamina's
-    rotation is world's, the petiole's base ⊗ petiole (w ≥ 0 each, then signs continuous
-    from ``prev`` (2n, 4) where ``has_prev``, else from the first key).
+    ``scale`` (n,). Out: ``pos``, ``scl`` (2 n_all, nt, 3), ``quat`` (2 n_all, nt, 4): the
+    lamina's rotation is world's, the petiole's base ⊗ petiole (w ≥ 0 each, then signs
+    continuous from ``prev`` (2 n_all, 4) where ``has_prev``, else from the first key).
     """
     n, nt = world.shape[0], world.shape[1]
     for i in range(n):
         s = scale[i]
         for part in range(2):
-            r = i + part * n
+            r = lo + i + part * n_all
             px = py = pz = pw = 0.0
             if has_prev:
                 px, py, pz, pw = prev[r, 0], prev[r, 1], prev[r, 2], prev[r, 3]
@@ -96,10 +100,11 @@ def _frame_instances(frames, prev, has_prev, pos, quat):  # pragma: no cover - n
             px, py, pz, pw = x, y, z, w
 
 
-def _instance_rows(pos, quat, scl, times, reach, vel, p_out, q_out, s_out, v_out, w_out,
-                   box):  # pragma: no cover - compiled by numba
-    """See :func:`instance_rows` (``scl`` (m, K, 3), or (m, 1, 3) for static scales)."""
-    m, nk = pos.shape[0], pos.shape[1]
+def _instance_rows(pos, quat, scl, times, reach, vel, i0, i1, p_out, q_out, s_out, v_out,
+                   w_out, box):  # pragma: no cover - compiled by numba
+    """See :func:`instance_rows`: instances ``i0 … i1 − 1`` (``scl`` (m, K, 3), or
+    (m, 1, 3) for static scales), their extent into ``box`` (K, 2, 3)."""
+    nk = pos.shape[1]
     deg = 180.0 / math.pi
     varying = scl.shape[1] == nk
     for j in range(nk):
@@ -109,7 +114,7 @@ def _instance_rows(pos, quat, scl, times, reach, vel, p_out, q_out, s_out, v_out
         jp = jn - 1
         dt = times[jn] - times[jp]
         js = j if varying else 0
-        for i in range(m):
+        for i in range(i0, i1):
             x, y, z = pos[i, j, 0], pos[i, j, 1], pos[i, j, 2]
             p_out[j, i, 0], p_out[j, i, 1], p_out[j, i, 2] = x, y, z
             for c in range(4):
@@ -202,16 +207,19 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
                "scales": np.empty((nk, m, 3), f32) if varying else None,
                "velocities": np.empty((nk, m, 3), f32) if velocities else None,
                "angular": np.empty((nk, m, 3), f32) if velocities else None}
-        box = np.empty((nk, 2, 3))
         dummy = np.empty((1, 1, 3), f32)
-        kern["instance_rows"](
-            np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(quat, np.float64),
-            np.ascontiguousarray(scl, np.float64), np.ascontiguousarray(times, np.float64),
-            np.ascontiguousarray(reach, np.float64), bool(velocities),
-            out["positions"], out["orientations"],
-            dummy if out["scales"] is None else out["scales"],
-            dummy if out["velocities"] is None else out["velocities"],
-            dummy if out["angular"] is None else out["angular"], box)
+        args = (np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(quat, np.float64),
+                np.ascontiguousarray(scl, np.float64), np.ascontiguousarray(times, np.float64),
+                np.ascontiguousarray(reach, np.float64), bool(velocities))
+        outs = (out["positions"], out["orientations"],
+                dummy if out["scales"] is None else out["scales"],
+                dummy if out["velocities"] is None else out["velocities"],
+                dummy if out["angular"] is None else out["angular"])
+        edges = split(m, m * nk)
+        boxes = np.empty((len(edges) - 1, nk, 2, 3))
+        in_threads(lambda k: kern["instance_rows"](*args, int(edges[k]), int(edges[k + 1]),
+                                                   *outs, boxes[k]), len(edges) - 1)
+        box = np.concatenate([boxes[:, :, :1].min(axis=0), boxes[:, :, 1:].max(axis=0)], 1)
     else:
         out = _rows_numpy(pos, quat, scl, times, velocities)
         r = (1.05 * reach[:, None] * np.abs(scl).max(axis=2)).T[..., None]   # (K|1, m, 1)
@@ -219,6 +227,26 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         box = np.stack([(p - r).min(axis=1), (p + r).max(axis=1)], axis=1)
     out["extent"] = np.nextafter(box.astype(f32), np.array([[-np.inf], [np.inf]], f32))
     return out
+
+
+#: Instance-keys below which a pass runs in one thread.
+_THREAD_MIN = 1 << 15
+
+
+def split(n: int, work: int) -> NDArray[np.int64]:
+    """Edges of the parts ``n`` items are split into for the threads (one part below
+    :data:`_THREAD_MIN` of ``work``); the kernels release the GIL."""
+    parts = 1 if work < _THREAD_MIN else max(1, min(os.cpu_count() or 1, 8, n))
+    return np.linspace(0, n, parts + 1).astype(np.int64)
+
+
+def in_threads(fn: Callable[[int], object], parts: int) -> None:
+    """``fn(k)`` for ``k < parts``, in a thread each (inline for one)."""
+    if parts <= 1:
+        fn(0)
+        return
+    with ThreadPoolExecutor(parts) as pool:
+        list(pool.map(fn, range(parts)))
 
 
 def _rows_numpy(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,

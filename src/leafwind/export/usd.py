@@ -82,7 +82,7 @@ from leafwind.export._bake import (
     key_times,
     leaf_tracks,
 )
-from leafwind.export._usd_kernels import instance_rows
+from leafwind.export._usd_kernels import in_threads, instance_rows, split
 from leafwind.export.keyframes import MAX_SPAN, quat_continuous, reduce_keys, reduce_keys_shared
 from leafwind.scene.budget import export_estimate
 
@@ -161,22 +161,33 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     kern = None if jit is False else get_kernels()
     ukern = None if kern is None else get_usd_kernels()
     if ukern is not None and rig._engine().jit:
+        eng = rig._engine()
         n, nt = len(rig.leaves), t.size
-        local, world, base = (np.empty((n, nt, 4, 4)) for _ in range(3))
-        rig._engine().poses_into(t, noise=np.empty((n, 3, nt)), angles=np.empty((n, nt, 3)),
-                                 displacement=np.empty((n, nt, 2)), local=local,
-                                 world=world, base=base, branch=branch)
-        pet_r, pet_s = np.empty((n, nt, 4)), np.empty((n, nt, 3))
+        branch = eng.branch_world(t) if branch is None else branch
         scale = np.ascontiguousarray(scale)
-        kern["leaf_tracks"](local, scale, float(scene.leaf_spec.petiole_length),
-                            np.empty((n, nt, 3)), np.empty((n, nt, 4)), pet_r, pet_s)
-        del local
+        pl = float(scene.leaf_spec.petiole_length)
         pos, scl = np.empty((2 * n, nt, 3)), np.empty((2 * n, nt, 3))
         quat = np.empty((2 * n, nt, 4))
         has_prev = prev is not None
-        ukern["leaf_instances"](world, base, pet_r, pet_s, scale,
-                                prev if has_prev else np.zeros((1, 4)), has_prev,
-                                pos, quat, scl)
+        prev_a = prev if has_prev else np.zeros((1, 4))
+        # A part of the leaves per thread, each from its poses to its instance rows.
+        edges = split(n, n * nt)
+
+        def part(k: int) -> None:
+            a, b = int(edges[k]), int(edges[k + 1])
+            m = b - a
+            local, world, base = (np.empty((m, nt, 4, 4)) for _ in range(3))
+            eng.poses_into(t, noise=np.empty((m, 3, nt)), angles=np.empty((m, nt, 3)),
+                           displacement=np.empty((m, nt, 2)), local=local, world=world,
+                           base=base, branch=branch, leaves=(a, b))
+            pet_r, pet_s = np.empty((m, nt, 4)), np.empty((m, nt, 3))
+            kern["leaf_tracks"](local, scale[a:b], pl, np.empty((m, nt, 3)),
+                                np.empty((m, nt, 4)), pet_r, pet_s)
+            del local
+            ukern["leaf_instances"](world, base, pet_r, pet_s, scale[a:b], prev_a, has_prev,
+                                    a, n, pos, quat, scl)
+
+        in_threads(part, len(edges) - 1)
         return pos, quat, scl
     if att is None:
         att = _nearest_rigid(rig.attachment)
