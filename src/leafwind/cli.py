@@ -126,7 +126,8 @@ FLAGS: dict[str, dict[str, str]] = {
              "output": "--output", "plot": "--plot"},
     "export": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "texture_resolution": "--texture-size",
                "texture_size": "--texture-size", "tolerance": "--tolerance", "loop": "--loop",
-               "output": "--output", "format": "--format", "fmt": "--format"},
+               "output": "--output", "format": "--format", "fmt": "--format",
+               "branches": "--usd-branches"},
     "mesh": {**_BUDGET_FLAGS, "texture_resolution": "--texture-size", "detail": "--detail",
              "max_triangles": "--max-triangles",
              "resolution": "--texture-size", "texture_size": "--texture-size",
@@ -166,6 +167,11 @@ class Quality(enum.StrEnum):
 class Motion(enum.StrEnum):
     gpu = "gpu"
     cpu = "cpu"
+
+
+class UsdBranches(enum.StrEnum):   # leafwind.export.usd.BRANCH_LAYOUTS
+    instanced = "instanced"
+    xforms = "xforms"
 
 
 class Method(enum.StrEnum):
@@ -500,6 +506,9 @@ def export_cmd(
         "--loop/--no-loop", help="Last key = first key (default: when the motion loops).")
     ] = None,
     texture_size: Annotated[int, typer.Option(help="Leaf texture pixels (longer side).")] = 512,
+    usd_branches: Annotated[UsdBranches | None, typer.Option(
+        help="USD only: branches as one point instancer (instanced, the default) or as "
+             "nested animated Xforms to edit one by one (xforms, slower).")] = None,
     max_memory: Annotated[str | None, typer.Option(help=MAX_MEMORY_HELP)] = None,
     max_leaf_frames: Annotated[str | None, typer.Option(help=MAX_LEAF_FRAMES_HELP)] = None,
 ) -> None:
@@ -515,7 +524,8 @@ def export_cmd(
     for line in run_export(scene_file=scene_file, output=output, duration=duration, fps=fps,
                            seed=seed, tolerance=tolerance, loop=loop,
                            texture_size=texture_size, max_memory=max_memory,
-                           max_leaf_frames=max_leaf_frames, fmt=fmt):
+                           max_leaf_frames=max_leaf_frames, fmt=fmt,
+                           branches=None if usd_branches is None else str(usd_branches)):
         typer.echo(line)
 
 

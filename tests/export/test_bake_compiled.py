@@ -82,10 +82,10 @@ def test_compiled_usd_rows_equal_the_numpy_rows():
     quat = quat_continuous(rng.normal(size=(m, k, 4)) + np.array([0, 0, 0, 3.0]))
     scl = rng.uniform(0.5, 2, size=(m, k, 3))
     times = np.cumsum(rng.uniform(0.01, 0.1, k))
-    reach = rng.uniform(0.1, 1, m)
+    bounds = (rng.normal(size=(m, 3)), rng.uniform(0.05, 0.7, size=(m, 3)))
     for s in (scl, scl[:, :1]):
-        fast = instance_rows(pos, quat, s, times, reach, velocities=True)
-        ref = instance_rows(pos, quat, s, times, reach, velocities=True, jit=False)
+        fast = instance_rows(pos, quat, s, times, bounds, velocities=True)
+        ref = instance_rows(pos, quat, s, times, bounds, velocities=True, jit=False)
         assert fast.keys() == ref.keys()
         for name, a in fast.items():
             if a is None:

@@ -392,6 +392,7 @@ def test_progress_reports_every_sample(tmp_path, monkeypatch):
 @pytest.mark.parametrize("kwargs, match", [
     ({"tolerance": -1.0}, "tolerance"), ({"fps": 0}, "fps"), ({"loop": "yes"}, "loop"),
     ({"texture_resolution": 4}, "texture_resolution"), ({"loop": True}, "whole multiple"),
+    ({"branches": "nested"}, "branches must be 'instanced' or 'xforms'"),
 ])
 def test_bad_options_raise_export_error_and_write_nothing(tmp_path, kwargs, match):
     with pytest.raises(ExportError, match=match):
@@ -450,6 +451,8 @@ def test_cli_export_usdz_with_tolerance(tmp_path):
     (["-o", "{d}/dir.usda"], "directory"),
     (["-o", "{d}/file.txt/x.usdz"], "cannot write"),
     (["-o", "{d}/x.usdc", "--loop"], "whole multiple"),
+    (["-o", "{d}/x.glb", "--usd-branches", "xforms"],
+     "--usd-branches must be only with a USD output"),
 ])
 def test_cli_bad_input_one_line_exit_1_nothing_written(tmp_path: Path, capsys, args, words):
     (tmp_path / "dir.usda").mkdir()
@@ -542,3 +545,60 @@ def test_odd_frame_rate_and_upper_case_suffix(tmp_path):
     stage = Usd.Stage.Open(str(out))
     assert stage.GetTimeCodesPerSecond() == 29.97 and stage.GetEndTimeCode() == 15
     assert _validation_errors(stage) == []
+
+
+def test_branch_instancer_layout(exported):
+    """Instanced branches: one bark prototype per taper, ids and the parent primvar
+    give leafwind's branch index and hierarchy, scales (radius, radius, length) static,
+    every attribute on the positions' samples, and the extent holds every bark point."""
+    sc, path = exported["canopy200"]
+    stage = Usd.Stage.Open(str(path))
+    assert not any(p.GetName().startswith("branch_") for p in stage.Traverse())
+    inst = UsdGeom.PointInstancer(stage.GetPrimAtPath("/leafwind/branches"))
+    br = sc.rig.branches
+    n_b = len(br)
+    from leafwind.export._bake import bark_tapers
+
+    tapers = bark_tapers(sc)
+    targets = [str(p) for p in inst.GetPrototypesRel().GetTargets()]
+    assert targets == [f"/leafwind/branches/Prototypes/bark_{j}"
+                       for j in range(np.unique(tapers).size)]
+    index = np.array(inst.GetProtoIndicesAttr().Get())
+    assert np.array_equal(np.unique(tapers)[index], tapers)
+    assert list(inst.GetIdsAttr().Get()) == list(range(n_b))
+    parent = UsdGeom.PrimvarsAPI(inst).GetPrimvar("leafwind:parent").Get()
+    assert list(parent) == list(br.parent) and np.any(br.parent >= 0)
+    assert not inst.GetScalesAttr().GetTimeSamples()
+    r = 0.5 * br.thickness
+    np.testing.assert_allclose(np.array(inst.GetScalesAttr().Get()),
+                               np.stack([r, r, br.length], -1), rtol=1e-6)
+    samples = inst.GetPositionsAttr().GetTimeSamples()
+    assert samples == [float(k) for k in range(13)]
+    for attr in (inst.GetOrientationsfAttr(), inst.GetVelocitiesAttr(),
+                 inst.GetAngularVelocitiesAttr(), inst.GetExtentAttr()):
+        assert attr.GetTimeSamples() == samples
+    protos = [np.array(UsdGeom.Mesh(stage.GetPrimAtPath(t)).GetPointsAttr().Get())
+              for t in targets]
+    for code in (0.0, 4.5, 12.0):
+        lo, hi = np.array(inst.GetExtentAttr().Get(Usd.TimeCode(code)))
+        m = _mats(inst.ComputeInstanceTransformsAtTime(Usd.TimeCode(code),
+                                                       Usd.TimeCode(code)))
+        pts = np.concatenate([(m[b] @ np.c_[protos[index[b]],
+                                            np.ones(len(protos[index[b]]))].T)[:3].T
+                              for b in range(n_b)])
+        assert np.all(lo <= pts.min(0)) and np.all(pts.max(0) <= hi)
+        assert np.all(pts.min(0) - lo < 0.1) and np.all(hi - pts.max(0) < 0.1)
+
+
+def test_cli_usd_branches_xforms_is_the_api(tmp_path):
+    out = tmp_path / "x.usda"
+    assert main(["export", "-o", str(out), "--duration", "0.5", "--fps", "10",
+                 "--texture-size", "32", "--usd-branches", "xforms"]) == 0
+    from leafwind.scene import load_scene
+
+    api = save_usd(tmp_path / "api" / "x.usda", load_scene(), duration=0.5, fps=10.0,
+                   texture_resolution=32, branches="xforms")
+    assert out.read_text() == api[-1].read_text()
+    stage = Usd.Stage.Open(str(out))
+    assert stage.GetPrimAtPath("/leafwind/branch_0") and not stage.GetPrimAtPath(
+        "/leafwind/branches")

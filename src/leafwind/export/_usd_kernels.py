@@ -100,8 +100,8 @@ def _frame_instances(frames, prev, has_prev, pos, quat):  # pragma: no cover - n
             px, py, pz, pw = x, y, z, w
 
 
-def _instance_rows(pos, quat, scl, times, reach, vel, i0, i1, p_out, q_out, s_out, v_out,
-                   w_out, box):  # pragma: no cover - compiled by numba
+def _instance_rows(pos, quat, scl, times, center, half, vel, i0, i1, p_out, q_out,
+                   s_out, v_out, w_out, box):  # pragma: no cover - compiled by numba
     """See :func:`instance_rows`: instances ``i0 … i1 − 1`` (``scl`` (m, K, 3), or
     (m, 1, 3) for static scales), their extent into ``box`` (K, 2, 3)."""
     nk = pos.shape[1]
@@ -122,10 +122,30 @@ def _instance_rows(pos, quat, scl, times, reach, vel, i0, i1, p_out, q_out, s_ou
             s0, s1, s2 = scl[i, js, 0], scl[i, js, 1], scl[i, js, 2]
             if varying:
                 s_out[j, i, 0], s_out[j, i, 1], s_out[j, i, 2] = s0, s1, s2
-            big = max(abs(s0), abs(s1), abs(s2))
-            rr = 1.05 * reach[i] * big
-            lo0, lo1, lo2 = min(lo0, x - rr), min(lo1, y - rr), min(lo2, z - rr)
-            hi0, hi1, hi2 = max(hi0, x + rr), max(hi1, y + rr), max(hi2, z + rr)
+            # The prototype's box (centre and half sides, scaled), turned with the
+            # instance: its centre's offset, then each world axis's half side.
+            qx, qy, qz, qw = quat[i, j, 0], quat[i, j, 1], quat[i, j, 2], quat[i, j, 3]
+            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+            r01 = 2.0 * (qx * qy - qz * qw)
+            r02 = 2.0 * (qx * qz + qy * qw)
+            r10 = 2.0 * (qx * qy + qz * qw)
+            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+            r12 = 2.0 * (qy * qz - qx * qw)
+            r20 = 2.0 * (qx * qz - qy * qw)
+            r21 = 2.0 * (qy * qz + qx * qw)
+            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+            vx, vy, vz = s0 * center[i, 0], s1 * center[i, 1], s2 * center[i, 2]
+            h0, h1, h2 = abs(s0 * half[i, 0]), abs(s1 * half[i, 1]), abs(s2 * half[i, 2])
+            spare = 0.02 * (math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                            + math.sqrt(vx * vx + vy * vy + vz * vz))
+            cx = x + r00 * vx + r01 * vy + r02 * vz
+            cy = y + r10 * vx + r11 * vy + r12 * vz
+            cz = z + r20 * vx + r21 * vy + r22 * vz
+            e0 = abs(r00) * h0 + abs(r01) * h1 + abs(r02) * h2 + spare
+            e1 = abs(r10) * h0 + abs(r11) * h1 + abs(r12) * h2 + spare
+            e2 = abs(r20) * h0 + abs(r21) * h1 + abs(r22) * h2 + spare
+            lo0, lo1, lo2 = min(lo0, cx - e0), min(lo1, cy - e1), min(lo2, cz - e2)
+            hi0, hi1, hi2 = max(hi0, cx + e0), max(hi1, cy + e1), max(hi2, cz + e2)
             if vel:
                 for c in range(3):
                     v_out[j, i, c] = (pos[i, jn, c] - pos[i, jp, c]) / dt
@@ -169,8 +189,8 @@ def get_usd_kernels() -> dict | None:
 
 
 def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
-                  reach: NDArray, *, velocities: bool, jit: bool | None = None
-                  ) -> dict[str, NDArray]:
+                  bounds: tuple[NDArray, NDArray], *, velocities: bool,
+                  jit: bool | None = None) -> dict[str, NDArray]:
     """Time-major float32 sample rows of ``m`` instances at ``K`` keys.
 
     Parameters
@@ -182,8 +202,8 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         Scales (the second form: the same at every key, no ``scales`` rows made).
     times : ndarray of shape (K,)
         Strictly increasing.
-    reach : ndarray of shape (m,)
-        Each prototype's farthest point from its origin at unit scale.
+    bounds : tuple of two ndarrays of shape (m, 3)
+        Each instance's prototype's box at unit scale: its centre and half sides.
     velocities : bool
         Also the velocities (m/s) and angular velocities (degrees/s, world frame) from
         each key to the next (the last key repeats the one before).
@@ -195,11 +215,16 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
     dict
         ``positions`` (K, m, 3), ``orientations`` (K, m, 4), ``scales`` (K, m, 3) or None,
         ``velocities`` / ``angular`` (K, m, 3) or None, float32; ``extent`` (K, 2, 3)
-        float32, each instance's position ± 1.05 × reach × its largest scale, rounded
-        outwards.
+        float32: the boxes of the instances' prototypes, scaled and turned with them, each
+        grown by 2 % of its scaled half diagonal plus centre offset, rounded outwards.
+        Between samples USD interpolates the extent linearly, while an instance's points
+        follow arcs; the spare holds them while an instance turns less than about 23°
+        from one sample to the next (an arc leaves its chord by at most 1 − cos(θ/2)
+        of its radius).
     """
     m, nk = pos.shape[:2]
     f32 = np.float32
+    center, half = (np.asarray(b, dtype=np.float64) for b in bounds)
     varying = scl.shape[1] == nk
     kern = None if jit is False else get_usd_kernels()
     if kern is not None:
@@ -210,7 +235,7 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         dummy = np.empty((1, 1, 3), f32)
         args = (np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(quat, np.float64),
                 np.ascontiguousarray(scl, np.float64), np.ascontiguousarray(times, np.float64),
-                np.ascontiguousarray(reach, np.float64), bool(velocities))
+                np.ascontiguousarray(center), np.ascontiguousarray(half), bool(velocities))
         outs = (out["positions"], out["orientations"],
                 dummy if out["scales"] is None else out["scales"],
                 dummy if out["velocities"] is None else out["velocities"],
@@ -222,9 +247,17 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         box = np.concatenate([boxes[:, :, :1].min(axis=0), boxes[:, :, 1:].max(axis=0)], 1)
     else:
         out = _rows_numpy(pos, quat, scl, times, velocities)
-        r = (1.05 * reach[:, None] * np.abs(scl).max(axis=2)).T[..., None]   # (K|1, m, 1)
-        p = np.swapaxes(pos, 0, 1)
-        box = np.stack([(p - r).min(axis=1), (p + r).max(axis=1)], axis=1)
+        from leafwind.motion import mat_from_quat
+
+        rot = mat_from_quat(quat)[..., :3, :3]                           # (m, K, 3, 3)
+        v = scl * center[:, None]                                        # (m, K|1, 3)
+        h = np.abs(scl * half[:, None])
+        spare = 0.02 * (np.linalg.norm(h, axis=-1) + np.linalg.norm(v, axis=-1))
+        p = np.swapaxes(pos + np.einsum("mkab,mkb->mka", rot, np.broadcast_to(v, pos.shape)),
+                        0, 1)
+        e = np.swapaxes(np.einsum("mkab,mkb->mka", np.abs(rot), np.broadcast_to(h, pos.shape))
+                        + spare[..., None], 0, 1)
+        box = np.stack([(p - e).min(axis=1), (p + e).max(axis=1)], axis=1)
     out["extent"] = np.nextafter(box.astype(f32), np.array([[-np.inf], [np.inf]], f32))
     return out
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from leafwind._progress import progress_bar
+from leafwind.errors import ExportError
 
 __all__ = ["export_progress", "exporter", "run_export"]
 
@@ -18,7 +19,6 @@ __all__ = ["export_progress", "exporter", "run_export"]
 def exporter(output: Path, name: str = "output") -> Callable[..., list[Path]]:
     """The writer for ``output``, by its suffix: glTF (.glb, .gltf) or USD (.usda, .usdc,
     .usd, .usdz); the path is checked here, before any work."""
-    from leafwind.errors import ExportError
     from leafwind.export.gltf import GLTF_SUFFIXES, check_gltf_path, save_gltf
     from leafwind.export.usd import USD_SUFFIXES, check_usd_path, require_usd, save_usd
 
@@ -39,7 +39,8 @@ def exporter(output: Path, name: str = "output") -> Callable[..., list[Path]]:
 def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
                fps: float | None, seed: int | None, tolerance: float | None,
                loop: bool | None, texture_size: int, max_memory: str | None = None,
-               max_leaf_frames: str | int | None = None, fmt: str | None = None) -> list[str]:
+               max_leaf_frames: str | int | None = None, fmt: str | None = None,
+               branches: str | None = None) -> list[str]:
     """Export and return the lines to print; raises LeafwindError on bad input.
 
     Past the memory or work budget (``--max-memory``, ``--max-leaf-frames``), or a .glb
@@ -52,10 +53,17 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     from leafwind.export.usd import USD_SUFFIXES
     from leafwind.scene import load_scene
 
+    usd = Path(output).suffix.lower() in USD_SUFFIXES
+    extra: dict[str, str] = {}
+    if branches is not None:
+        if not usd:
+            raise ExportError(param="branches", value=branches,
+                              allowed="only with a USD output (.usda, .usdc, .usd, .usdz)")
+        from leafwind.export.usd import check_branch_layout
+
+        extra["branches"] = check_branch_layout(branches)
     if fmt is not None or Path(output).suffix.lower() in (".html", ".htm"):
         if tolerance is not None:
-            from leafwind.errors import ExportError
-
             raise ExportError(param="tolerance", value=tolerance,
                               allowed="unset for a web page (it bakes no keys: the wind is "
                                       "evaluated live)")
@@ -70,11 +78,11 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     if seed is not None:
         scene = scene.with_(seed=seed)
     # glTF bakes a chunk of leaves at a time, USD a window of time samples.
-    label = "baking samples" if Path(output).suffix.lower() in USD_SUFFIXES else "baking leaves"
+    label = "baking samples" if usd else "baking leaves"
     with export_progress(label=label) as progress:
         paths = save(output, scene, duration=duration, fps=fps, tolerance=tolerance,
                      loop=loop, texture_resolution=texture_size, progress=progress,
-                     max_memory=budget, max_leaf_frames=work)
+                     max_memory=budget, max_leaf_frames=work, **extra)
     return [f"wrote {p}" for p in paths]
 
 

@@ -407,10 +407,8 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     leaf_writer = None
     if n_l:
         rot_tol = None if tolerance is None else np.tile(tolerance / np.maximum(1.0, reach_l), 2)
-        # Each prototype's reach from its origin: an instance's points lie within
-        # reach × its largest scale of its position, whatever its rotation.
-        reach = np.repeat([_mesh_reach(parts[p]) for p in ("lamina", "petiole")], n_l)
-        leaf_writer = _InstancerSamples(inst, reach=reach, velocities=velocities,
+        bounds = _bounds([parts["lamina"], parts["petiole"]], np.repeat([0, 1], n_l))
+        leaf_writer = _InstancerSamples(inst, bounds=bounds, velocities=velocities,
                                         tolerance=tolerance, rot_tol=rot_tol)
     if leaf_writer is not None or branch_writer is not None:
         _sample_instancers(scene, times, loop, leaf_writer, branch_writer, progress)
@@ -428,8 +426,12 @@ def check_branch_layout(branches: Any) -> str:
     return branches
 
 
-def _mesh_reach(mesh: Any) -> float:
-    return float(np.linalg.norm(mesh.positions, axis=1).max())
+def _bounds(meshes: list[Any], index: NDArray) -> tuple[NDArray, NDArray]:
+    """The box centre and half sides, (m, 3) each, of the prototype ``meshes[index[i]]``
+    of each instance ``i``."""
+    boxes = np.array([[np.min(m.positions, axis=0), np.max(m.positions, axis=0)]
+                      for m in meshes], dtype=np.float64)[index]       # (m, 2, 3)
+    return 0.5 * (boxes[:, 0] + boxes[:, 1]), 0.5 * (boxes[:, 1] - boxes[:, 0])
 
 
 def _branch_instancer(stage: Any, scene: Any, tapers: NDArray, tubes: dict[float, Any],
@@ -459,10 +461,10 @@ def _branch_instancer(stage: Any, scene: Any, tapers: NDArray, tubes: dict[float
     parent.Set(Vt.IntArray.FromNumpy(np.asarray(rig.branches.parent, dtype=np.int32)))
     radius = 0.5 * np.asarray(rig.branches.thickness, dtype=np.float64)
     scales = np.stack([radius, radius, np.asarray(rig.branches.length, np.float64)], -1)
-    reach = np.array([_mesh_reach(tubes[k]) for k in keys])[index]
     rot_tol = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
-    return _InstancerSamples(inst, reach=reach, velocities=velocities, tolerance=tolerance,
-                             rot_tol=rot_tol, scales=scales)
+    return _InstancerSamples(inst, bounds=_bounds([tubes[k] for k in keys], index),
+                             velocities=velocities, tolerance=tolerance, rot_tol=rot_tol,
+                             scales=scales)
 
 
 def _branches(stage: Any, scene: Any, times: NDArray, loop: bool, tolerance: float | None,
@@ -549,14 +551,17 @@ class _InstancerSamples:
     """One point instancer's time samples, written a window of keys at a time.
 
     Every attribute has the same samples (see the module docstring on ``tolerance``).
-    ``extent`` is the instances' positions ± ``reach`` (m,) × their largest scale (5 %
-    spare for a petiole's stretch), so it bounds every instance at and between samples.
+    ``extent`` holds the instances' prototype boxes (``bounds``: each instance's
+    prototype's box centre and half sides, (m, 3) each, at unit scale) as placed at each
+    sample, with a spare for between samples (see
+    :func:`~leafwind.export._usd_kernels.instance_rows`).
     ``scales`` (m, 3): static scales (written once, not sampled), else None.
     The values go straight to the layer (``Sdf``, in one change block per window), one
     array per attribute per sample.
     """
 
-    def __init__(self, inst: Any, *, reach: NDArray, velocities: bool,
+    def __init__(self, inst: Any, *, bounds: tuple[NDArray, NDArray],
+                 velocities: bool,
                  tolerance: float | None, rot_tol: NDArray | None,
                  scales: NDArray | None = None) -> None:
         from pxr import Vt
@@ -574,7 +579,7 @@ class _InstancerSamples:
             attrs["angular"] = inst.CreateAngularVelocitiesAttr()
         self.paths = {k: a.GetPath() for k, a in attrs.items()}
         self.static = None if scales is None else np.asarray(scales, np.float64)[:, None]
-        self.reach, self.velocities = reach, velocities
+        self.bounds, self.velocities = bounds, velocities
         self.tolerance, self.rot_tol = tolerance, rot_tol
         self.carry: tuple[NDArray, NDArray, NDArray | None] | None = None
         self.first: tuple[NDArray, NDArray, NDArray | None] | None = None
@@ -619,7 +624,7 @@ class _InstancerSamples:
         whole = kept.size == t.size
         sub = (lambda x: x) if whole else (lambda x: x[:, kept])
         rows = instance_rows(sub(pos), sub(quat), self.static if scl is None else sub(scl),
-                             t[kept], self.reach, velocities=self.velocities)
+                             t[kept], self.bounds, velocities=self.velocities)
         if self.first_vel is None and self.velocities:
             self.first_vel = (rows["velocities"][0].copy(), rows["angular"][0].copy())
         if last and loop and self.velocities:
