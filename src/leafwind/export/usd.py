@@ -1,4 +1,5 @@
-"""OpenUSD export: branches as animated ``Xform`` prims, the leaves as one point instancer.
+"""OpenUSD export: the leaves as one point instancer, the branches as another (or as
+animated ``Xform`` prims).
 
 Written through Pixar's ``usd-core`` (``pip install 'leafwind[usd]'``). The stage (see
 ``docs/usd.md`` for the full description and the figures):
@@ -7,12 +8,21 @@ Written through Pixar's ``usd-core`` (``pip install 'leafwind[usd]'``). The stag
     Stage metadata: ``upAxis = "Y"``, ``metersPerUnit = 1``, ``timeCodesPerSecond =
     framesPerSecond = fps``, time codes ``0 … N`` (time code ``k`` is ``t = k / fps``,
     the glTF export's key times).
-``/leafwind/branch_<b>`` (nested as leafwind's hierarchy: a branch is a child of its
-parent branch)
+``/leafwind/branches`` (``branches="instanced"``, the default; a ``UsdGeomPointInstancer``
+at the identity)
+    Prototypes ``Prototypes/bark_<j>``, the tapered tubes the glTF export and the
+    renderer draw (one per taper), instance ``b`` = branch ``b`` (``ids``; the primvar
+    ``leafwind:parent`` holds its parent branch, −1 for a root), static ``scales =
+    (radius, radius, length)``, time-sampled world ``positions`` and ``orientationsf``
+    (so the instance transform is ``Poses.branch · diag(r, r, length)``), velocities and
+    angular velocities as the leaves'.
+``/leafwind/branch_<b>`` (``branches="xforms"``; nested as leafwind's hierarchy: a
+branch is a child of its parent branch)
     ``xformOp:translate`` (double3) and ``xformOp:orient`` (quatf), time-sampled: the
     branch in its parent's frame, so ``ComputeLocalToWorldTransform`` is
-    ``Poses.branch``. Its child ``bark`` is the tapered tube the glTF export and the
-    renderer draw, scaled by ``xformOp:scale = (radius, radius, length)``.
+    ``Poses.branch``. Its child ``bark`` is the tapered tube, scaled by ``xformOp:scale =
+    (radius, radius, length)``. Each branch costs two scalar time samples per key, which
+    USD's crate writer packs one by one: the slow layout, for editing single branches.
 ``/leafwind/leaves`` (a ``UsdGeomPointInstancer``, at the identity)
     Prototypes ``Prototypes/lamina`` (index 0) and ``Prototypes/petiole`` (index 1), the
     glTF export's shared meshes. Instances ``0 … L − 1`` are the laminae, ``L … 2L − 1``
@@ -47,8 +57,14 @@ attribute shares its time samples between every instance, and USD computes an in
 from the positions' sample at or before the time with the orientations and scales of that
 same sample, so all of them keep one set of samples: a sample is dropped only where it is
 reproduced for every leaf and every attribute (:func:`leafwind.export.keyframes.reduce_keys_shared`,
-over windows of keys so that memory stays bounded); the branches' own samples are reduced
-per branch. A looping scene's last sample equals its first.
+over windows of keys so that memory stays bounded); instanced branches share one set of
+samples the same way, Xform branches are reduced per branch. A looping scene's last
+sample equals its first.
+
+The instancers' samples are made a window of keys at a time by compiled kernels
+(:mod:`leafwind.export._usd_kernels`) as time-major float32 rows and set on the layer one
+array per attribute per sample; the stage is built on its own file's layer and saved
+there.
 """
 
 from __future__ import annotations
@@ -56,6 +72,7 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -655,27 +672,50 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
         size = max(3, min(MAX_SPAN + 1, _REDUCE_KEYS // max(1, n)))
     else:
         size = max(2, _WINDOW_KEYS // max(1, n))
-    att = None   # the numpy path's rigid attachments, made on first use
-    if progress is not None:
-        progress(0, n_keys)
-    for a, b in _windows(n_keys, size):
-        lo = a if (leaves or branches).carry is None else a + 1  # type: ignore[union-attr]
+    att = None if rig._engine().jit else _nearest_rigid(rig.attachment)  # numpy path's
+    spans = [(a, b, a if k == 0 else a + 1)
+             for k, (a, b) in enumerate(_windows(n_keys, size))]
+
+    def motion(lo: int, b: int) -> tuple[Any, Any]:
+        # Signs continue from the window before in this thread (_continue_signs), so that
+        # the next window's motion can run while this one's samples are written.
         t_new = times[lo:b + 1]
         frames = branch_world(rig, t_new)
-        last = b == n_keys - 1
-        if branches is not None:
-            bpos, bquat = _branch_samples(scene, t_new, frames, branches.prev)
-            branches.window(a, times[a:b + 1], bpos, bquat, None, last=last, loop=loop)
-            del bpos, bquat
-        if leaves is not None:
-            if att is None and frames is None:
-                att = _nearest_rigid(rig.attachment)
-            pos, quat, scl = _leaf_samples(scene, times, lo, b + 1, att, prev=leaves.prev,
-                                           branch=frames)
-            leaves.window(a, times[a:b + 1], pos, quat, scl, last=last, loop=loop)
-            del pos, quat, scl
-        if progress is not None:
-            progress(b + 1, n_keys)
+        br = None if branches is None else _branch_samples(scene, t_new, frames, None)
+        lv = None if leaves is None else _leaf_samples(scene, times, lo, b + 1, att,
+                                                       branch=frames)
+        return br, lv
+
+    if progress is not None:
+        progress(0, n_keys)
+    # The motion (compiled, the GIL released) one window ahead of USD's authoring.
+    with ThreadPoolExecutor(1) as ahead:
+        pending = ahead.submit(motion, spans[0][2], spans[0][1])
+        for k, (a, b, _) in enumerate(spans):
+            br, lv = pending.result()
+            if k + 1 < len(spans):
+                pending = ahead.submit(motion, spans[k + 1][2], spans[k + 1][1])
+            last = b == n_keys - 1
+            if branches is not None:
+                bpos, bquat = br
+                branches.window(a, times[a:b + 1], bpos, _continue_signs(bquat, branches.prev),
+                                None, last=last, loop=loop)
+            if leaves is not None:
+                pos, quat, scl = lv
+                leaves.window(a, times[a:b + 1], pos, _continue_signs(quat, leaves.prev), scl,
+                              last=last, loop=loop)
+            del br, lv
+            if progress is not None:
+                progress(b + 1, n_keys)
+
+
+def _continue_signs(quat: NDArray, prev: NDArray | None) -> NDArray:
+    """``quat`` (m, K, 4), each track's signs continuous from its own first key, with the
+    tracks whose first key turns away from ``prev`` (m, 4) negated, in place: the same as
+    continuing the signs from ``prev``."""
+    if prev is not None:
+        quat *= np.where(np.sum(prev * quat[:, 0], -1) < 0, -1.0, 1.0)[:, None, None]
+    return quat
 
 
 # --------------------------------------------------------------------------- files
