@@ -714,7 +714,9 @@ def _continue_signs(quat: NDArray, prev: NDArray | None) -> NDArray:
     tracks whose first key turns away from ``prev`` (m, 4) negated, in place: the same as
     continuing the signs from ``prev``."""
     if prev is not None:
-        quat *= np.where(np.sum(prev * quat[:, 0], -1) < 0, -1.0, 1.0)[:, None, None]
+        flip = np.einsum("mc,mc->m", prev, quat[:, 0]) < 0
+        if flip.any():
+            quat[flip] *= -1.0
     return quat
 
 
