@@ -88,6 +88,9 @@ EXPORT_FILE_BYTES_PER_LEAF_KEY = 64
 USD_BYTES_PER_LEAF_KEY = 448
 #: ``export`` to USD: per leaf, the instancer's static arrays and the baking window.
 USD_BYTES_PER_LEAF = 1 * KiB
+#: ``export`` to USD: the bake's working set, whatever the scene (windows of about 128k
+#: instance-keys, one baking while the one before is written).
+USD_WINDOW_BYTES = 96 * MiB
 #: The procedural leaf texture (``--texture-size`` N): bytes per N² while it is painted.
 TEXTURE_BYTES_PER_PIXEL = 160
 #: ``render`` / ``view``: instance buffers, packed rig and a frame's poses, per leaf.
@@ -137,6 +140,7 @@ LIMITS = ("MEMORY_FRACTION", "MAX_LEAF_FRAMES", "GLB_MAX_BYTES", "RIG_BYTES_PER_
           "POSES_BYTES_PER_LEAF_FRAME", "POSES_BYTES_PER_LEAF", "POSES_BLOCK_BYTES",
           "EXPORT_BYTES_PER_LEAF", "EXPORT_BYTES_PER_LEAF_KEY",
           "EXPORT_FILE_BYTES_PER_LEAF_KEY", "USD_BYTES_PER_LEAF_KEY", "USD_BYTES_PER_LEAF",
+          "USD_WINDOW_BYTES",
           "TEXTURE_BYTES_PER_PIXEL",
           "RENDER_BYTES_PER_LEAF", "RENDER_BYTES_FIXED", "GIF_BYTES_PER_PIXEL",
           "FIT_BYTES_PER_SAMPLE", "FIT_MAX_SAMPLES", "PLOT_BYTES", "OUTLINE_MAX_BYTES",

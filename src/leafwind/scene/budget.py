@@ -35,6 +35,7 @@ from leafwind._budget import (
     TEXTURE_BYTES_PER_PIXEL,
     USD_BYTES_PER_LEAF,
     USD_BYTES_PER_LEAF_KEY,
+    USD_WINDOW_BYTES,
     Estimate,
     Part,
     check_file_size,
@@ -177,6 +178,8 @@ def export_estimate(scene: Any, *, duration: float | None = None, fps: float | N
                   knobs),
              Part(f"leaf texture {res}²", res * res * TEXTURE_BYTES_PER_PIXEL,
                   ("texture_resolution",))]
+    if usd:
+        parts.append(Part("USD baking windows", USD_WINDOW_BYTES, ()))
     return Estimate("export", tuple(parts), leaves=n, frames=k, leaf_frames=n * k,
                     frame_word="keys", leaf_knobs=_leaf_knobs(scene.config))
 
