@@ -155,8 +155,8 @@ def _quat_xyzw(m: NDArray) -> NDArray[np.float64]:
 
 def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
                   att: NDArray | None, *, prev: NDArray | None = None,
-                  branch: NDArray | None = None, jit: bool | None = None
-                  ) -> tuple[NDArray, NDArray, NDArray]:
+                  branch: NDArray | None = None, jit: bool | None = None,
+                  scratch: dict | None = None) -> tuple[NDArray, NDArray, NDArray]:
     """Instance positions (2L, n, 3), orientations (2L, n, 4; x, y, z, w) and scales
     (2L, n, 3) at keys ``lo:hi``: the laminae, then the petioles. Each rotation track's
     signs are continuous from ``prev`` (2L, 4), the key before ``lo`` (else w ≥ 0 at the
@@ -167,7 +167,9 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     (``Scene.poses``' pass; the attachments are rigid to rounding, so ``att`` is theirs;
     ``branch``: its branch frames at these keys, if known), the petiole from the glTF
     export's track kernel and the quaternions in one pass per leaf-key, the petiole's
-    world orientation as base ⊗ petiole. ``jit=False``: the numpy reference.
+    world orientation as base ⊗ petiole. ``jit=False``: the numpy reference. ``scratch``:
+    a dict that keeps the compiled pass's temporaries from one call to the next (windows
+    of one size reuse them rather than page in fresh ones).
     """
     from leafwind.export._usd_kernels import get_usd_kernels
     from leafwind.motion._kernels import get_kernels
@@ -190,17 +192,25 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         # A part of the leaves per thread, each from its poses to its instance rows.
         edges = split(n, n * nt)
 
+        pool = {} if scratch is None else scratch
+
         def part(k: int) -> None:
             a, b = int(edges[k]), int(edges[k + 1])
             m = b - a
-            local, world, base = (np.empty((m, nt, 4, 4)) for _ in range(3))
-            eng.poses_into(t, noise=np.empty((m, 3, nt)), angles=np.empty((m, nt, 3)),
-                           displacement=np.empty((m, nt, 2)), local=local, world=world,
+
+            def tmp(name: str, *shape: int) -> NDArray:
+                arr = pool.get((k, name))
+                if arr is None or arr.shape != shape:
+                    arr = pool[(k, name)] = np.empty(shape)
+                return arr
+
+            local, world, base = (tmp(nm, m, nt, 4, 4) for nm in ("local", "world", "base"))
+            eng.poses_into(t, noise=tmp("noise", m, 3, nt), angles=tmp("angles", m, nt, 3),
+                           displacement=tmp("disp", m, nt, 2), local=local, world=world,
                            base=base, branch=branch, leaves=(a, b))
-            pet_r, pet_s = np.empty((m, nt, 4)), np.empty((m, nt, 3))
-            kern["leaf_tracks"](local, scale[a:b], pl, np.empty((m, nt, 3)),
-                                np.empty((m, nt, 4)), pet_r, pet_s)
-            del local
+            pet_r, pet_s = tmp("pet_r", m, nt, 4), tmp("pet_s", m, nt, 3)
+            kern["leaf_tracks"](local, scale[a:b], pl, tmp("lam_t", m, nt, 3),
+                                tmp("lam_r", m, nt, 4), pet_r, pet_s)
             ukern["leaf_instances"](world, base, pet_r, pet_s, scale[a:b], prev_a, has_prev,
                                     a, n, pos, quat, scl)
 
@@ -675,6 +685,7 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
     att = None if rig._engine().jit else _nearest_rigid(rig.attachment)  # numpy path's
     spans = [(a, b, a if k == 0 else a + 1)
              for k, (a, b) in enumerate(_windows(n_keys, size))]
+    scratch: dict = {}   # the motion's temporaries, reused window after window
 
     def motion(lo: int, b: int) -> tuple[Any, Any]:
         # Signs continue from the window before in this thread (_continue_signs), so that
@@ -683,7 +694,7 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
         frames = branch_world(rig, t_new)
         br = None if branches is None else _branch_samples(scene, t_new, frames, None)
         lv = None if leaves is None else _leaf_samples(scene, times, lo, b + 1, att,
-                                                       branch=frames)
+                                                       branch=frames, scratch=scratch)
         return br, lv
 
     if progress is not None:
