@@ -190,7 +190,7 @@ def get_usd_kernels() -> dict | None:
 
 def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
                   bounds: tuple[NDArray, NDArray], *, velocities: bool,
-                  jit: bool | None = None) -> dict[str, NDArray]:
+                  jit: bool | None = None, pool: dict | None = None) -> dict[str, NDArray]:
     """Time-major float32 sample rows of ``m`` instances at ``K`` keys.
 
     Parameters
@@ -209,6 +209,9 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         each key to the next (the last key repeats the one before).
     jit : bool, optional
         False: the numpy path (the reference).
+    pool : dict, optional
+        Keeps the compiled path's output arrays for the next call of the same shapes
+        (the rows of one call are then overwritten by the next).
 
     Returns
     -------
@@ -228,10 +231,18 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
     varying = scl.shape[1] == nk
     kern = None if jit is False else get_usd_kernels()
     if kern is not None:
-        out = {"positions": np.empty((nk, m, 3), f32), "orientations": np.empty((nk, m, 4), f32),
-               "scales": np.empty((nk, m, 3), f32) if varying else None,
-               "velocities": np.empty((nk, m, 3), f32) if velocities else None,
-               "angular": np.empty((nk, m, 3), f32) if velocities else None}
+        store = {} if pool is None else pool
+
+        def new(name: str, k: int) -> NDArray:
+            arr = store.get(name)
+            if arr is None or arr.shape != (nk, m, k):
+                arr = store[name] = np.empty((nk, m, k), f32)
+            return arr
+
+        out = {"positions": new("positions", 3), "orientations": new("orientations", 4),
+               "scales": new("scales", 3) if varying else None,
+               "velocities": new("velocities", 3) if velocities else None,
+               "angular": new("angular", 3) if velocities else None}
         dummy = np.empty((1, 1, 3), f32)
         args = (np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(quat, np.float64),
                 np.ascontiguousarray(scl, np.float64), np.ascontiguousarray(times, np.float64),

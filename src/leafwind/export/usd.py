@@ -607,6 +607,7 @@ class _InstancerSamples:
         self.paths = {k: a.GetPath() for k, a in attrs.items()}
         self.static = None if scales is None else np.asarray(scales, np.float64)[:, None]
         self.bounds, self.velocities = bounds, velocities
+        self.pool: dict = {}   # the rows' arrays, reused window after window
         self.tolerance, self.rot_tol = tolerance, rot_tol
         self.carry: tuple[NDArray, NDArray, NDArray | None] | None = None
         self.first: tuple[NDArray, NDArray, NDArray | None] | None = None
@@ -651,7 +652,8 @@ class _InstancerSamples:
         whole = kept.size == t.size
         sub = (lambda x: x) if whole else (lambda x: x[:, kept])
         rows = instance_rows(sub(pos), sub(quat), self.static if scl is None else sub(scl),
-                             t[kept], self.bounds, velocities=self.velocities)
+                             t[kept], self.bounds, velocities=self.velocities,
+                             pool=self.pool)
         if self.first_vel is None and self.velocities:
             self.first_vel = (rows["velocities"][0].copy(), rows["angular"][0].copy())
         if last and loop and self.velocities:
