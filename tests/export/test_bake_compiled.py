@@ -99,7 +99,6 @@ def test_compiled_usd_rows_equal_the_numpy_rows():
                                / (times[3] - times[2]), rtol=1e-6)
 
 
-
 @needs_jit
 @pytest.mark.parametrize("name", ["default", "canopy", "canopy2000"])
 def test_compiled_branch_tracks_equal_the_reference(name):
@@ -119,3 +118,23 @@ def test_compiled_branch_tracks_equal_the_reference(name):
         np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
     q = fast[1]
     assert np.all(np.sum(q[:, 1:] * q[:, :-1], -1) >= 0)  # continuous in sign
+
+
+@needs_jit
+@pytest.mark.parametrize("name", ["twig", "canopy"])
+def test_compiled_usd_branch_samples_equal_the_reference(name):
+    """The branch instancer's world positions and orientations (signs continued from the
+    key before) from the compiled branch frames equal ``BranchSet.poses``' (1e-12)."""
+    pytest.importorskip("pxr")
+    from leafwind.export._bake import branch_world
+    from leafwind.export.usd import _branch_samples
+
+    sc = _scene(name)
+    t = np.arange(40) / 30.0
+    prev = -_branch_samples(sc, t[:1], None, None, jit=False)[1][:, 0]
+    fast = _branch_samples(sc, t[1:], branch_world(sc.rig, t[1:]), prev)
+    ref = _branch_samples(sc, t[1:], None, prev, jit=False)
+    np.testing.assert_allclose(fast[0], ref[0], atol=1e-12, rtol=0)
+    np.testing.assert_allclose(fast[1], ref[1], atol=1e-12, rtol=0)
+    assert np.all(np.sum(fast[1][:, 0] * prev, -1) >= 0)
+    np.testing.assert_allclose(fast[0], sc.poses(t[1:]).branch[..., :3, 3], atol=1e-12)
