@@ -452,7 +452,7 @@ def test_cli_export_usdz_with_tolerance(tmp_path):
     (["-o", "{d}/file.txt/x.usdz"], "cannot write"),
     (["-o", "{d}/x.usdc", "--loop"], "whole multiple"),
     (["-o", "{d}/x.glb", "--usd-branches", "xforms"],
-     "--usd-branches must be left out for a glTF output"),
+     "--usd-branches must be left out for a glTF or web output"),
 ])
 def test_cli_bad_input_one_line_exit_1_nothing_written(tmp_path: Path, capsys, args, words):
     (tmp_path / "dir.usda").mkdir()

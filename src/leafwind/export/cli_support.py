@@ -58,8 +58,8 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     if branches is not None:
         if not usd:
             raise ExportError(param="branches", value=branches,
-                              allowed="left out for a glTF output (it applies to .usda, "
-                                      ".usdc, .usd and .usdz)")
+                              allowed="left out for a glTF or web output (it applies to "
+                                      ".usda, .usdc, .usd and .usdz)")
         from leafwind.export.usd import check_branch_layout
 
         extra["branches"] = check_branch_layout(branches)
