@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -284,13 +285,21 @@ def split(n: int, work: int) -> NDArray[np.int64]:
     return np.linspace(0, n, parts + 1).astype(np.int64)
 
 
+_POOL: list[ThreadPoolExecutor] = []
+_POOL_LOCK = threading.Lock()
+
+
 def in_threads(fn: Callable[[int], object], parts: int) -> None:
-    """``fn(k)`` for ``k < parts``, in a thread each (inline for one)."""
+    """``fn(k)`` for ``k < parts`` on the export's worker threads (inline for one): one
+    pool kept for the process, since a bake calls this a few times per window."""
     if parts <= 1:
         fn(0)
         return
-    with ThreadPoolExecutor(parts) as pool:
-        list(pool.map(fn, range(parts)))
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(min(os.cpu_count() or 1, 8),
+                                            thread_name_prefix="leafwind-usd"))
+    list(_POOL[0].map(fn, range(parts)))
 
 
 def _rows_numpy(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
