@@ -83,9 +83,11 @@ def test_compiled_usd_rows_equal_the_numpy_rows():
     scl = rng.uniform(0.5, 2, size=(m, k, 3))
     times = np.cumsum(rng.uniform(0.01, 0.1, k))
     bounds = (rng.normal(size=(m, 3)), rng.uniform(0.05, 0.7, size=(m, 3)))
-    for s in (scl, scl[:, :1]):
-        fast = instance_rows(pos, quat, s, times, bounds, velocities=True)
-        ref = instance_rows(pos, quat, s, times, bounds, velocities=True, jit=False)
+    # turns of about 10-60° between keys (atan2), and of under 1° (its series)
+    small = quat_continuous(rng.normal(size=(m, k, 4)) * 0.005 + np.array([0, 0, 0, 1.0]))
+    for s, q in ((scl, quat), (scl[:, :1], quat), (scl, small)):
+        fast = instance_rows(pos, q, s, times, bounds, velocities=True)
+        ref = instance_rows(pos, q, s, times, bounds, velocities=True, jit=False)
         assert fast.keys() == ref.keys()
         for name, a in fast.items():
             if a is None:

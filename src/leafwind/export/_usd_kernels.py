@@ -104,18 +104,17 @@ def _frame_instances(frames, prev, has_prev, pos, quat):  # pragma: no cover - n
 def _instance_rows(pos, quat, scl, times, center, half, vel, i0, i1, p_out, q_out,
                    s_out, v_out, w_out, box):  # pragma: no cover - compiled by numba
     """See :func:`instance_rows`: instances ``i0 … i1 − 1`` (``scl`` (m, K, 3), or
-    (m, 1, 3) for static scales), their extent into ``box`` (K, 2, 3)."""
+    (m, 1, 3) for static scales), their extent into ``box`` (K, 2, 3), which holds ±inf
+    or an extent to grow. Instances outer, keys inner: the inputs are read in order."""
     nk = pos.shape[1]
     deg = 180.0 / math.pi
     varying = scl.shape[1] == nk
-    for j in range(nk):
-        lo0 = lo1 = lo2 = math.inf
-        hi0 = hi1 = hi2 = -math.inf
-        jn = j + 1 if j + 1 < nk else j
-        jp = jn - 1
-        dt = times[jn] - times[jp]
-        js = j if varying else 0
-        for i in range(i0, i1):
+    for i in range(i0, i1):
+        for j in range(nk):
+            jn = j + 1 if j + 1 < nk else j
+            jp = jn - 1
+            dt = times[jn] - times[jp]
+            js = j if varying else 0
             x, y, z = pos[i, j, 0], pos[i, j, 1], pos[i, j, 2]
             p_out[j, i, 0], p_out[j, i, 1], p_out[j, i, 2] = x, y, z
             for c in range(4):
@@ -145,8 +144,12 @@ def _instance_rows(pos, quat, scl, times, center, half, vel, i0, i1, p_out, q_ou
             e0 = abs(r00) * h0 + abs(r01) * h1 + abs(r02) * h2 + spare
             e1 = abs(r10) * h0 + abs(r11) * h1 + abs(r12) * h2 + spare
             e2 = abs(r20) * h0 + abs(r21) * h1 + abs(r22) * h2 + spare
-            lo0, lo1, lo2 = min(lo0, cx - e0), min(lo1, cy - e1), min(lo2, cz - e2)
-            hi0, hi1, hi2 = max(hi0, cx + e0), max(hi1, cy + e1), max(hi2, cz + e2)
+            box[j, 0, 0] = min(box[j, 0, 0], cx - e0)
+            box[j, 0, 1] = min(box[j, 0, 1], cy - e1)
+            box[j, 0, 2] = min(box[j, 0, 2], cz - e2)
+            box[j, 1, 0] = max(box[j, 1, 0], cx + e0)
+            box[j, 1, 1] = max(box[j, 1, 1], cy + e1)
+            box[j, 1, 2] = max(box[j, 1, 2], cz + e2)
             if vel:
                 for c in range(3):
                     v_out[j, i, c] = (pos[i, jn, c] - pos[i, jp, c]) / dt
@@ -161,10 +164,16 @@ def _instance_rows(pos, quat, scl, times, center, half, vel, i0, i1, p_out, q_ou
                 if dw < 0.0:
                     dx, dy, dz, dw = -dx, -dy, -dz, -dw
                 sn = math.sqrt(dx * dx + dy * dy + dz * dz)
-                f = 2.0 * math.atan2(sn, dw) * deg / dt / (sn if sn > 0.0 else 1.0)
+                if sn < 0.125:
+                    # The half angle atan2(sn, dw) = asin(sn) (|d| = 1), by its series
+                    # (relative error below 1e-10 here): a few products, not a libm call.
+                    s2 = sn * sn
+                    ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0 + s2 * (
+                        15.0 / 336.0 + s2 * (105.0 / 3456.0))))
+                    f = 2.0 * ratio * deg / dt
+                else:
+                    f = 2.0 * math.atan2(sn, dw) * deg / dt / sn
                 w_out[j, i, 0], w_out[j, i, 1], w_out[j, i, 2] = dx * f, dy * f, dz * f
-        box[j, 0, 0], box[j, 0, 1], box[j, 0, 2] = lo0, lo1, lo2
-        box[j, 1, 0], box[j, 1, 1], box[j, 1, 2] = hi0, hi1, hi2
 
 
 def _build(numba):
@@ -254,6 +263,7 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
                 dummy if out["angular"] is None else out["angular"])
         edges = split(m, m * nk)
         boxes = np.empty((len(edges) - 1, nk, 2, 3))
+        boxes[:, :, 0], boxes[:, :, 1] = np.inf, -np.inf
         in_threads(lambda k: kern["instance_rows"](*args, int(edges[k]), int(edges[k + 1]),
                                                    *outs, boxes[k]), len(edges) - 1)
         box = np.concatenate([boxes[:, :, :1].min(axis=0), boxes[:, :, 1:].max(axis=0)], 1)
@@ -285,21 +295,23 @@ def split(n: int, work: int) -> NDArray[np.int64]:
     return np.linspace(0, n, parts + 1).astype(np.int64)
 
 
-_POOL: list[ThreadPoolExecutor] = []
+_POOLS: dict[str, ThreadPoolExecutor] = {}
 _POOL_LOCK = threading.Lock()
 
 
-def in_threads(fn: Callable[[int], object], parts: int) -> None:
-    """``fn(k)`` for ``k < parts`` on the export's worker threads (inline for one): one
-    pool kept for the process, since a bake calls this a few times per window."""
+def in_threads(fn: Callable[[int], object], parts: int, *, pool: str = "rows") -> None:
+    """``fn(k)`` for ``k < parts`` on the export's worker threads (inline for one). Pools
+    are kept for the process (a bake calls this a few times per window), one per ``pool``
+    name: the motion of the next window and the rows of this one run at the same time,
+    and in one pool the rows would queue behind the motion."""
     if parts <= 1:
         fn(0)
         return
     with _POOL_LOCK:
-        if not _POOL:
-            _POOL.append(ThreadPoolExecutor(min(os.cpu_count() or 1, 8),
-                                            thread_name_prefix="leafwind-usd"))
-    list(_POOL[0].map(fn, range(parts)))
+        if pool not in _POOLS:
+            _POOLS[pool] = ThreadPoolExecutor(min(os.cpu_count() or 1, 8),
+                                              thread_name_prefix=f"leafwind-usd-{pool}")
+    list(_POOLS[pool].map(fn, range(parts)))
 
 
 def _rows_numpy(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,

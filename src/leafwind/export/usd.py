@@ -214,7 +214,7 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
             ukern["leaf_instances"](world, base, pet_r, pet_s, scale[a:b], prev_a, has_prev,
                                     a, n, pos, quat, scl)
 
-        in_threads(part, len(edges) - 1)
+        in_threads(part, len(edges) - 1, pool="motion")
         return pos, quat, scl
     if att is None:
         att = _nearest_rigid(rig.attachment)
