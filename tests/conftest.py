@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 import sys
 import time
 
 import pytest
 
 from leafwind import _io
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # A suite started in the background by a shell without job control inherits SIGINT
+    # ignored, and so would the processes it starts: the Ctrl-C tests need it delivered,
+    # as a terminal delivers it. A Python handler here resets to the default across exec.
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 class Faults:

@@ -79,8 +79,13 @@ def test_killed_render_leaves_no_file_and_keeps_old(tmp_path, gl, poll):
         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
     def encoding():  # the temporary file has data: rendering and encoding are under way
-        return any(p.name.startswith(".k.mp4.") and p.stat().st_size > 0
-                   for p in tmp_path.iterdir())
+        for p in tmp_path.iterdir():
+            try:  # the output check's probe file comes and goes beside it
+                if p.name.startswith(".k.mp4.") and p.stat().st_size > 0:
+                    return True
+            except FileNotFoundError:
+                continue
+        return False
 
     poll(encoding, what="the encoder writes the temporary file", proc=proc)
     proc.send_signal(signal.SIGINT)
