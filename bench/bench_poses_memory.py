@@ -1,7 +1,8 @@
 """Peak memory of writing ``poses.npz``: streamed (``leafwind poses``) against in memory.
 
 Each case runs in a fresh subprocess on a canopy of ``leaves`` leaves for ``duration``
-seconds at 30 fps, and reports that process's peak resident set (``ru_maxrss``):
+seconds at 30 fps, and reports that process's peak resident set (``VmHWM``, Linux; not
+``ru_maxrss``, which can keep the high-water mark of the large process that started it):
 
 - ``streamed``: ``leafwind poses`` (:func:`leafwind.scene.poses_file.stream_poses`, a
   tile of leaves × frames at a time through raw ``.npy`` scratch files);
@@ -25,7 +26,7 @@ import time
 from pathlib import Path
 
 _CHILD = r"""
-import resource, sys, time
+import sys, time
 from pathlib import Path
 mode, scene_file, out = sys.argv[1:4]
 t0 = time.perf_counter()
@@ -38,7 +39,8 @@ else:
     from leafwind.scene.poses_file import poses_arrays, write_poses
     write_poses(out, poses_arrays(load_scene(scene_file)))
 s = time.perf_counter() - t0
-print("RESULT", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s)
+hwm = next(int(x.split()[1]) for x in open("/proc/self/status") if x.startswith("VmHWM"))
+print("RESULT", hwm * 1024, s)
 """
 
 
