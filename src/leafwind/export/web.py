@@ -298,13 +298,20 @@ def web_payload(scene: Any, *, texture_size: int = 512, detail: int = 6,
     preset_rows = []
     for p in (_preset_tables(scene, pk, side) if presets else []):
         key = p["name"].replace("-", "_")
-        arrays[f"noise_{key}"] = p["noise"]
-        arrays[f"chan_{key}"] = _with_kinds(p["chan"], kinds)
-        arrays[f"cycle_{key}"] = p["cycle"]
+        names = {}
+        for kind, a in (("noise", p["noise"]), ("chan", _with_kinds(p["chan"], kinds)),
+                        ("cycle", p["cycle"])):
+            # A preset whose arrays are the exported wind's (the scene's own preset) points
+            # at those: the page carries each table once.
+            same = arrays[f"{kind}_exported"]
+            if a.shape == same.shape and a.dtype == same.dtype and np.array_equal(a, same):
+                names[kind] = f"{kind}_exported"
+            else:
+                names[kind] = f"{kind}_{key}"
+                arrays[names[kind]] = a
         preset_rows.append({"name": p["name"], "speed": p["speed"],
                             "gustiness": p["gustiness"], "turbulence": p["turbulence"],
-                            "noise": f"noise_{key}", "chan": f"chan_{key}",
-                            "cycle": f"cycle_{key}",
+                            **names,
                             "leaf_mix": p["leaf_mix"].tolist(),
                             "twig_mix": p["twig_mix"].tolist()})
     _check_page_size(n, sum(a.nbytes for a in arrays.values()))
