@@ -123,6 +123,12 @@ def test_presets_share_the_channel_layout(html, scene):
     calm = next(p for p in header["presets"] if p["name"] == "calm")
     assert not np.array_equal(a[gale["noise"]], a[calm["noise"]])
     assert header["wind"]["speed"] == pytest.approx(scene.wind.speed)
+    # The scene's own preset reads the exported wind's tables, and no table is there twice.
+    own = next(p for p in header["presets"] if p["name"] == scene.config.wind.preset)
+    assert own["noise"] == "noise_exported" and own["chan"] == "chan_exported"
+    tables = [a[k] for k in a if k.startswith("noise_")]
+    assert not any(x.shape == y.shape and np.array_equal(x, y)
+                   for i, x in enumerate(tables) for y in tables[i + 1:])
 
 
 def test_html_is_self_contained(html):
