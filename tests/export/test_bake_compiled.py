@@ -41,6 +41,49 @@ def test_compiled_leaf_tracks_equal_the_reference(name, loop):
         np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
 
 
+def _two_pass_tracks(sc, t, lo, hi):
+    """The route the one-pass tracks kernel replaced: ``poses_into``'s ``local``, the
+    ``leaf_tracks`` kernel on it (petiole), then ``local · F`` (``_apply_flutter``) and
+    ``leaf_tracks`` again (lamina)."""
+    from leafwind.export._bake import _local, lamina_key
+
+    kern = get_kernels()
+    local = _local(sc, t, lo, hi, True)
+    n, nt = local.shape[:2]
+    out = [np.empty((n, nt, k)) for k in (3, 4, 4, 3)]
+    scale = np.ascontiguousarray(sc.leaf_scale[lo:hi], dtype=np.float64)
+    pl = float(sc.leaf_spec.petiole_length)
+    kern["leaf_tracks"](local, scale, pl, *out)
+    lam = np.ascontiguousarray(lamina_key(sc, local, t, lo, hi))
+    kern["leaf_tracks"](lam, scale, pl, out[0], out[1], np.empty((n, nt, 4)),
+                        np.empty((n, nt, 3)))
+    return dict(zip(("lamina_t", "lamina_r", "petiole_r", "petiole_s"), out, strict=True))
+
+
+@needs_jit
+@pytest.mark.parametrize("name", ["default", "twig", "rigid", "threaded"])
+def test_one_pass_tracks_equal_the_two_pass_route_bit_for_bit(name):
+    """The glTF bake's one compiled pass gives the same bits as poses_into's local, the
+    flutter and the tracks kernel in turn (so the files are the same bytes), with flutter
+    on and off, and with the leaves split over the engine's threads."""
+    sc = load_scene()
+    sc = {"default": sc, "twig": sc.with_(layout={"kind": "twig", "pairs": 3}),
+          "rigid": sc.with_(layout={"kind": "canopy", "count": 60},
+                            motion={"flutter": 0, "bend": 0}),
+          "threaded": sc.with_(layout={"kind": "canopy", "count": 700})}[name]
+    n = sc.n_leaves
+    lo, hi = (0, n) if n < 10 else (5, n - 2)
+    t = np.arange(97) / 30.0
+    if name == "threaded":
+        assert (hi - lo) * t.size >= 1 << 16 and sc.rig._engine().threads > 1
+    fast = _bake_leaves(sc, t, lo, hi, False)
+    ref = _two_pass_tracks(sc, t, lo, hi)
+    assert (sc.rig.flutter is None) == (name == "rigid")
+    for k, v in ref.items():
+        assert fast[k].shape == v.shape, k
+        assert np.array_equal(fast[k], v), (k, np.abs(fast[k] - v).max())
+
+
 @needs_jit
 @pytest.mark.parametrize("name", ["default", "canopy", "anchored"])
 def test_compiled_usd_samples_equal_the_reference(name):

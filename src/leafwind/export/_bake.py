@@ -339,34 +339,32 @@ def leaf_tracks(scene: Any, times: NDArray[np.float64], lo: int = 0,
 
 
 def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
-                 loop: bool, *, jit: bool | None = None,
-                 branch: NDArray | None = None) -> dict[str, NDArray]:
+                 loop: bool, *, jit: bool | None = None) -> dict[str, NDArray]:
     """The animated tracks of leaves ``lo:hi``: ``lamina_t``, ``lamina_r``, ``petiole_r``,
     ``petiole_s``, each (n, T, k).
 
-    Compiled (the default with numba): the motion from the pose kernels, then one pass per
-    leaf-key for the matrix → translation / quaternion, the petiole and the quaternions'
-    sign continuity. ``jit=False``: the numpy reference (:func:`leaf_tracks`,
-    ``quat_from_mat``, :func:`~leafwind.export.keyframes.quat_continuous`). ``branch``:
-    :func:`branch_world` at ``times``, computed once for every chunk.
+    Compiled (the default with numba): one pass per leaf-key from the drives to the
+    tracks (:meth:`~leafwind.motion.engine.WorldPoseEngine.lamina_tracks_into`: eqs.
+    (9)-(13), the flutter, the matrix → translation / quaternion, the petiole and the
+    quaternions' sign continuity; the leaves' tracks do not depend on the branches).
+    ``jit=False``: the numpy reference (:func:`leaf_tracks`, ``quat_from_mat``,
+    :func:`~leafwind.export.keyframes.quat_continuous`).
     """
     from leafwind.motion._kernels import get_kernels
 
     kern = None if jit is False else get_kernels()
     if kern is not None and scene.rig._engine().jit:
-        local = _local(scene, times, lo, hi, True, branch)
-        n, nt = local.shape[:2]
+        # One compiled pass from the drives to the tracks (no (n, T, 4, 4) arrays, the
+        # petiole once): the same bits as poses_into's local, then the leaf_tracks kernel
+        # (petiole) and the flutter and leaf_tracks again (lamina), the route it replaced.
+        n, nt = hi - lo, times.size
         tracks = {"lamina_t": np.empty((n, nt, 3)), "lamina_r": np.empty((n, nt, 4)),
                   "petiole_r": np.empty((n, nt, 4)), "petiole_s": np.empty((n, nt, 3))}
-        scale = np.ascontiguousarray(scene.leaf_scale[lo:hi], dtype=np.float64)
-        pl = float(scene.leaf_spec.petiole_length)
-        kern["leaf_tracks"](local, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
-                            tracks["petiole_r"], tracks["petiole_s"])
-        if scene.rig.flutter is not None:  # the lamina's key: local · F (lamina_key), in place
-            scene.rig._engine()._apply_flutter(lo, hi, times, local, lo, 0, None, None)
-            kern["leaf_tracks"](local, scale, pl, tracks["lamina_t"], tracks["lamina_r"],
-                                np.empty((n, nt, 4)), np.empty((n, nt, 3)))
-        del local
+        scale = np.ascontiguousarray(scene.leaf_scale, dtype=np.float64)
+        scene.rig._engine().lamina_tracks_into(
+            np.ascontiguousarray(times, dtype=np.float64), lo, hi, scale,
+            float(scene.leaf_spec.petiole_length), tracks["lamina_t"], tracks["lamina_r"],
+            tracks["petiole_r"], tracks["petiole_s"])
     else:
         local, pet, pet_s = leaf_tracks(scene, times, lo, hi, jit=jit)
         tracks = {"lamina_t": local[..., :3, 3].copy(), "lamina_r": _quats(local),

@@ -419,7 +419,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     def leaf_chunk(lo: int, hi: int) -> tuple[list[tuple], list[NDArray[np.float32]]]:
         """The tracks of leaves lo:hi, prepared and as stored: compiled kernels and numpy,
         most of it without the GIL, so it runs in a worker while the JSON is written."""
-        tr = _bake_leaves(scene, times, lo, hi, loop, branch=bw)
+        tr = _bake_leaves(scene, times, lo, hi, loop)
         rtol = None if rot_tol_l is None else rot_tol_l[lo:hi]
         return prepared_tracks([(nla, "translation", tr["lamina_t"], tolerance, False),
                                 (nla, "rotation", tr["lamina_r"], rtol, True),

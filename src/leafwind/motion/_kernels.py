@@ -125,6 +125,16 @@ def _rot_yx(a00, a01, a02, a10, a11, a12, a20, a21, a22, sy, cy, sx,
             m20, a21 * cx + m22 * sx, m22 * cx - a21 * sx)
 
 
+def _local_rot(sy, cy, sx, cx, sr, cr):  # pragma: no cover - compiled by numba
+    """The rotation of :func:`leafwind.motion.leaf.mat_leaf_local`, R_Y(θY) · R_X(θX) ·
+    R_Z(θR), entry by entry (row-major), from the angles' sin and cos."""
+    sysx = sy * sx
+    cysx = cy * sx
+    return (sysx * sr + cy * cr, sysx * cr - cy * sr, sy * cx,
+            cx * sr, cx * cr, -sx,
+            cysx * sr - sy * cr, cysx * cr + sy * sr, cy * cx)
+
+
 def _advance(i, f, m, nt):  # pragma: no cover - compiled by numba
     """The (element, frame) pair ``m`` pairs after ``(i, f)``, frames innermost."""
     f += m
@@ -313,17 +323,8 @@ def _leaves(lo, hi, times, drv, common, amp, att, bidx, bw, fl_on, fdrv, famp, f
                 l13 = dsp[blk + jj]
                 if full:
                     # local entry by entry (mat_leaf_local), stored; world = base · local
-                    sysx = sy_ * sx_
-                    cysx = cy_ * sx_
-                    r00 = sysx * sr_ + cy_ * cr_
-                    r01 = sysx * cr_ - cy_ * sr_
-                    r02 = sy_ * cx_
-                    r10 = cx_ * sr_
-                    r11 = cx_ * cr_
-                    r12 = -sx_
-                    r20 = cysx * sr_ - sy_ * cr_
-                    r21 = cysx * cr_ + sy_ * sr_
-                    r22 = cy_ * cx_
+                    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _local_rot(
+                        sy_, cy_, sx_, cx_, sr_, cr_)
                     r03, r13, r23 = l03, l13, 0.0
                     nz = noise[row]
                     nz[0, g] = nbuf[jj]
@@ -558,6 +559,109 @@ def _quat(m00, m01, m02, m10, m11, m12, m20, m21, m22):  # pragma: no cover - nu
     return x / nrm, y / nrm, z / nrm, w / nrm
 
 
+def _petiole(m00, m02, m03, m10, m12, m13, m20, m22, m23, sc,
+             pl):  # pragma: no cover - compiled by numba
+    """The straight petiole of a lamina at rows ``m`` (its 3×4, offset scaled by ``sc``):
+    its rotation's quaternion (x, y, z, w; X the lamina's X made perpendicular to the
+    petiole's Z) and its length ``ln`` (stretch ``ln / pl``), as :func:`_leaf_tracks`."""
+    ex = m03 / sc + pl * m02
+    ey = m13 / sc + pl * m12
+    ez = m23 / sc + pl * m22
+    ln = math.sqrt(ex * ex + ey * ey + ez * ez)
+    zx, zy, zz = ex / ln, ey / ln, ez / ln
+    d = m00 * zx + m10 * zy + m20 * zz
+    xx, xy, xz = m00 - d * zx, m10 - d * zy, m20 - d * zz
+    xn = math.sqrt(xx * xx + xy * xy + xz * xz)
+    xx, xy, xz = xx / xn, xy / xn, xz / xn
+    yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
+    x, y, z, w = _quat(xx, yx, zx, xy, yy, zy, xz, yz, zz)
+    return x, y, z, w, ln
+
+
+def _lamina_tracks(lo, hi, times, drv, common, amp, fl_on, fdrv, famp, fpiv, lag, step,
+                   io, scale, pl, lam_t, lam_r, pet_r, pet_s):  # pragma: no cover - numba
+    """The glTF leaf tracks of leaves ``lo:hi`` straight from the motion, rows ``i - io``
+    of ``lam_t`` (n, T, 3), ``lam_r`` (n, T, 4), ``pet_r`` (n, T, 4), ``pet_s`` (n, T, 3):
+    what :func:`_leaves` (``full``, ``local``) then :func:`_leaf_tracks` on ``local`` for
+    the petiole and, with flutter on, :func:`_flutter` and :func:`_leaf_tracks` on
+    ``local · F`` for the lamina give, the same operations in the same order (the same
+    bits), in one pass with no (n, T, 4, 4) array: the blocks and helpers of
+    :func:`_leaves`, then per leaf-frame ``local`` (:func:`_local_rot`), the petiole of
+    ``local`` (:func:`_petiole`), the lamina ``local · F`` and the quaternions, each
+    track's signs continuous. ``scale`` (L,): the leaves' sizes."""
+    nt = times.size
+    blk = _BLK
+    nbuf = np.zeros(3 * blk)
+    ang = np.zeros(5 * blk)
+    sn = np.zeros(5 * blk)
+    cs = np.zeros(5 * blk)
+    dsp = np.zeros(2 * blk)
+    fbd = np.zeros(2 * blk)
+    nang = 5 * blk if fl_on else 3 * blk
+    total = (hi - lo) * nt
+    ax = ay = az = aw = 0.0  # the key before's quaternions, lamina and petiole
+    bx = by = bz = bw_ = 0.0
+    i0 = lo
+    f0 = 0
+    done = 0
+    while done < total:
+        m = min(blk, total - done)
+        _drive_block(drv, common, times, i0, f0, m, nbuf, blk)
+        _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk)
+        if fl_on:
+            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, 3, fbd, blk, False)
+        _sincos_block(ang, sn, cs, nang)
+        i = i0
+        f = f0
+        for jj in range(m):
+            row = i - io
+            sc = scale[i]
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _local_rot(
+                sn[jj], cs[jj], sn[blk + jj], cs[blk + jj], sn[2 * blk + jj],
+                cs[2 * blk + jj])
+            r03, r13, r23 = dsp[jj], dsp[blk + jj], 0.0
+            x, y, z, w, ln = _petiole(r00, r02, r03, r10, r12, r13, r20, r22, r23, sc, pl)
+            if f > 0 and x * bx + y * by + z * bz + w * bw_ < 0.0:
+                x, y, z, w = -x, -y, -z, -w
+            pet_r[row, f, 0], pet_r[row, f, 1], pet_r[row, f, 2], pet_r[row, f, 3] = x, y, z, w
+            bx, by, bz, bw_ = x, y, z, w
+            stretch = ln / pl
+            pet_s[row, f, 0] = sc
+            pet_s[row, f, 1] = sc
+            pet_s[row, f, 2] = sc * stretch
+            if fl_on:  # local · F, as _flutter writes it
+                fsx, fcx = sn[3 * blk + jj], cs[3 * blk + jj]
+                fsz, fcz = sn[4 * blk + jj], cs[4 * blk + jj]
+                pv = fpiv[i]
+                f10, f11 = fcx * fsz, fcx * fcz
+                f20, f21 = fsx * fsz, fsx * fcz
+                t1 = fsx * pv
+                t2 = pv * (1.0 - fcx)
+                r00, r01, r02, r03 = (r00 * fcz + r01 * f10 + r02 * f20,
+                                      r01 * f11 + r02 * f21 - r00 * fsz,
+                                      r02 * fcx - r01 * fsx, r03 + r01 * t1 + r02 * t2)
+                r10, r11, r12, r13 = (r10 * fcz + r11 * f10 + r12 * f20,
+                                      r11 * f11 + r12 * f21 - r10 * fsz,
+                                      r12 * fcx - r11 * fsx, r13 + r11 * t1 + r12 * t2)
+                r20, r21, r22, r23 = (r20 * fcz + r21 * f10 + r22 * f20,
+                                      r21 * f11 + r22 * f21 - r20 * fsz,
+                                      r22 * fcx - r21 * fsx, r23 + r21 * t1 + r22 * t2)
+            lam_t[row, f, 0] = r03
+            lam_t[row, f, 1] = r13
+            lam_t[row, f, 2] = r23
+            x, y, z, w = _quat(r00, r01, r02, r10, r11, r12, r20, r21, r22)
+            if f > 0 and x * ax + y * ay + z * az + w * aw < 0.0:
+                x, y, z, w = -x, -y, -z, -w
+            lam_r[row, f, 0], lam_r[row, f, 1], lam_r[row, f, 2], lam_r[row, f, 3] = x, y, z, w
+            ax, ay, az, aw = x, y, z, w
+            f += 1
+            if f == nt:
+                f = 0
+                i += 1
+        i0, f0 = _advance(i0, f0, m, nt)
+        done += m
+
+
 def _leaf_tracks(local, scale, pl, lam_t, lam_r, pet_r, pet_s):  # pragma: no cover
     """The glTF leaf tracks of ``local`` (n, T, 4, 4), as :func:`leafwind.export._bake.
     leaf_tracks` and ``quat_continuous`` define them: the lamina's translation and
@@ -580,17 +684,8 @@ def _leaf_tracks(local, scale, pl, lam_t, lam_r, pet_r, pet_s):  # pragma: no co
                 x, y, z, w = -x, -y, -z, -w
             lam_r[i, f, 0], lam_r[i, f, 1], lam_r[i, f, 2], lam_r[i, f, 3] = x, y, z, w
             ax, ay, az, aw = x, y, z, w
-            ex = m[0, 3] / sc + pl * m[0, 2]
-            ey = m[1, 3] / sc + pl * m[1, 2]
-            ez = m[2, 3] / sc + pl * m[2, 2]
-            ln = math.sqrt(ex * ex + ey * ey + ez * ez)
-            zx, zy, zz = ex / ln, ey / ln, ez / ln
-            d = m[0, 0] * zx + m[1, 0] * zy + m[2, 0] * zz
-            xx, xy, xz = m[0, 0] - d * zx, m[1, 0] - d * zy, m[2, 0] - d * zz
-            xn = math.sqrt(xx * xx + xy * xy + xz * xz)
-            xx, xy, xz = xx / xn, xy / xn, xz / xn
-            yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
-            x, y, z, w = _quat(xx, yx, zx, xy, yy, zy, xz, yz, zz)
+            x, y, z, w, ln = _petiole(m[0, 0], m[0, 2], m[0, 3], m[1, 0], m[1, 2], m[1, 3],
+                                      m[2, 0], m[2, 2], m[2, 3], sc, pl)
             if f > 0 and x * bx + y * by + z * bz + w * bw_ < 0.0:
                 x, y, z, w = -x, -y, -z, -w
             pet_r[i, f, 0], pet_r[i, f, 1], pet_r[i, f, 2], pet_r[i, f, 3] = x, y, z, w
@@ -618,7 +713,8 @@ def _sincos_array(x, s, c):  # pragma: no cover - compiled by numba
 _HELPERS = {"_sincos": _sincos, "_cubic": _cubic, "_gust": _gust,
             "_sincos_block": _sincos_block, "_quat": _quat, "_advance": _advance,
             "_drive_block": _drive_block, "_angles_block": _angles_block,
-            "_flutter_block": _flutter_block, "_rot_yx": _rot_yx}
+            "_flutter_block": _flutter_block, "_rot_yx": _rot_yx,
+            "_local_rot": _local_rot, "_petiole": _petiole}
 def _build(numba):
     opts = JIT_OPTIONS
     # The helpers are compiled first and rebound in this module's globals, so that the
@@ -629,6 +725,7 @@ def _build(numba):
     return {
         "leaves": numba.njit(**opts)(_leaves),
         "leaf_tracks": numba.njit(**opts)(_leaf_tracks),
+        "lamina_tracks": numba.njit(**opts)(_lamina_tracks),
         "quats": numba.njit(**opts)(_quats),
         "branches": numba.njit(**opts)(_branches),
         "flutter": numba.njit(**opts)(_flutter),

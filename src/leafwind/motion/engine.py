@@ -543,6 +543,32 @@ class WorldPoseEngine:
                                  flutter if has_out else d2, bend if has_out else d2,
                                  has_out)
 
+    def lamina_tracks_into(self, t: NDArray, lo: int, hi: int, scale: NDArray, pl: float,
+                           lam_t: NDArray, lam_r: NDArray, pet_r: NDArray,
+                           pet_s: NDArray) -> None:
+        """The exporters' leaf tracks of leaves ``lo:hi`` at ``t`` (T,), compiled, into
+        float64 C-contiguous ``lam_t`` (n, T, 3), ``lam_r`` (n, T, 4), ``pet_r`` (n, T, 4)
+        and ``pet_s`` (n, T, 3): the lamina ``local · F`` (flutter on, else ``local``) as
+        translation and quaternion, the straight petiole of ``local`` (length ``pl``,
+        leaf sizes ``scale`` (L,)) as quaternion and scale, signs continuous along each
+        track; bit for bit what ``poses_into``'s ``local``, ``_apply_flutter`` and the
+        ``leaf_tracks`` kernel give, in one pass. Internal: the caller checks the arrays
+        (``export._bake._bake_leaves``); leaves split over the worker threads as in
+        :meth:`poses_into`."""
+        drv = self._leaf_drv
+        args = (t, drv.args, drv.common(t), self._amp, *self._fl, int(lo), scale, float(pl),
+                lam_t, lam_r, pet_r, pet_s)
+        kern = self._kernels["lamina_tracks"]  # type: ignore[index]
+        n = hi - lo
+        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
+        if parts <= 1:
+            kern(lo, hi, *args)
+            return
+        edges = np.linspace(lo, hi, parts + 1).astype(np.int64)
+        with ThreadPoolExecutor(parts) as pool:
+            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
+                          range(parts)))
+
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:
             bw = self.branch_world(t)
