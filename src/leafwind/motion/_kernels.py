@@ -9,6 +9,8 @@ the local matrix, ``branch · attachment`` and ``world = base · local · F`` wr
 straight into the outputs; no temporaries. :func:`_leaves` writes ``world`` alone (the
 pose update) or every array of :class:`~leafwind.motion.Poses` (``full``): one body. The
 branches get the same treatment (sway, then the hierarchy in parent-first order).
+:func:`_lamina_tracks` runs the same blocks for the exporters, from the drives straight to
+the glTF leaf tracks (lamina ``local · F``, petiole, quaternions), no matrices stored.
 
 The drives arrive as a view of the rig's float64 packing
 (:class:`leafwind.motion.engine.KernelDrives` of :func:`leafwind.motion.pack_rig`): one
