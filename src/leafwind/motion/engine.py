@@ -516,9 +516,13 @@ class WorldPoseEngine:
         args = (t, drv.args, drv.common(t), self._amp, self._att12, self._bidx, bw, *self._fl,
                 lo, int(frame0), full is not None, o["noise"], o["angles"], o["displacement"],
                 o["local"], world, has_base, o["base"], has_fout, o["flutter"], o["bend"])
-        kern = self._kernels["leaves"]  # type: ignore[index]
+        self._split_leaves(self._kernels["leaves"], lo, hi, t.size, args)  # type: ignore[index]
+
+    def _split_leaves(self, kern: Any, lo: int, hi: int, keys: int, args: tuple) -> None:
+        """``kern(a, b, *args)`` over leaves ``lo:hi`` in ranges, one per worker thread
+        when the work (leaves x ``keys``) is large enough to pay for threads."""
         n = hi - lo
-        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
+        parts = 1 if n * keys < _JIT_THREAD_MIN else min(self.threads, n)
         if parts <= 1:
             kern(lo, hi, *args)
             return
@@ -558,16 +562,8 @@ class WorldPoseEngine:
         drv = self._leaf_drv
         args = (t, drv.args, drv.common(t), self._amp, *self._fl, int(lo), scale, float(pl),
                 lam_t, lam_r, pet_r, pet_s)
-        kern = self._kernels["lamina_tracks"]  # type: ignore[index]
-        n = hi - lo
-        parts = 1 if n * t.size < _JIT_THREAD_MIN else min(self.threads, n)
-        if parts <= 1:
-            kern(lo, hi, *args)
-            return
-        edges = np.linspace(lo, hi, parts + 1).astype(np.int64)
-        with ThreadPoolExecutor(parts) as pool:
-            list(pool.map(lambda k: kern(int(edges[k]), int(edges[k + 1]), *args),
-                          range(parts)))
+        self._split_leaves(self._kernels["lamina_tracks"], lo, hi, t.size,  # type: ignore[index]
+                           args)
 
     def _world_jit(self, t: NDArray, out: NDArray, branch: NDArray | None) -> NDArray:
         if branch is None:
