@@ -110,6 +110,33 @@ def test_compiled_usd_samples_equal_the_reference(name):
     cont_ref = _leaf_samples(sc, t, 41, 80, att, prev=prev, jit=False)[1]
     np.testing.assert_allclose(cont, -q[:, 36:], atol=1e-12, rtol=0)
     np.testing.assert_allclose(cont_ref, -q[:, 36:], atol=1e-12, rtol=0)
+    # into the caller's arrays, one key left free before the computed ones (the USD
+    # bake's slot for the key carried from the window before), both paths
+    for jit in (None, False):
+        n2 = 2 * sc.n_leaves
+        out = tuple(np.full((n2, 76, k), 7.0) for k in (3, 4, 3))
+        got = _leaf_samples(sc, t, 5, 80, att, out=out, jit=jit)
+        assert all(g is o for g, o in zip(got, out, strict=True))
+        for g, r in zip(got, (fast[0], q, fast[2]), strict=True):
+            assert np.all(g[:, 0] == 7.0)
+            np.testing.assert_allclose(g[:, 1:], r, atol=1e-12, rtol=0)
+
+
+def test_vt_rows_make_what_from_numpy_makes():
+    """The in-place VtArray fill gives the arrays ``FromNumpy`` gives, for the instancer's
+    vector and quaternion types, and falls back to it for other layouts."""
+    pytest.importorskip("pxr")
+    from pxr import Vt
+
+    from leafwind.export.usd import vt_rows
+
+    rng = np.random.default_rng(3)
+    for make, k in ((Vt.Vec3fArray, 3), (Vt.QuatfArray, 4)):
+        rows = rng.normal(size=(1001, k)).astype(np.float32)
+        assert vt_rows(make, rows) == make.FromNumpy(rows)
+        strided = rng.normal(size=(50, 2 * k)).astype(np.float32)[:, ::2]
+        assert vt_rows(make, strided) == make.FromNumpy(np.ascontiguousarray(strided))
+        assert len(vt_rows(make, rows[:0])) == 0
 
 
 @needs_jit

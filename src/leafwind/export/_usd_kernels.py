@@ -8,9 +8,9 @@ forward-difference velocities and angular velocities to the next sample, and the
 :func:`instance_rows` is the one definition: compiled where numba is (one pass per
 instance-key), else the numpy expression of the same maths; the two agree to float
 rounding (a test checks them against each other). The compiled leaf and branch passes
-(:func:`leaf_instances`, :func:`frame_instances`) take what the pose kernels give
-(``WorldPoseEngine.poses_into`` and the glTF export's ``leaf_tracks`` kernel) and are
-checked against ``leafwind.export.usd._leaf_samples(jit=False)``.
+(:func:`_track_instances`, :func:`_frame_instances`) take what the pose kernels give
+(the glTF export's one-pass leaf tracks, ``WorldPoseEngine.lamina_tracks_into``, and the
+branch frames) and are checked against ``leafwind.export.usd._leaf_samples(jit=False)``.
 
 References
 ----------
@@ -36,51 +36,78 @@ from leafwind.motion._kernels import _quat  # rebound to its compiled form by _b
 __all__ = ["get_usd_kernels", "in_threads", "instance_rows", "split"]
 
 
-def _leaf_instances(world, base, pet_r, pet_s, scale, prev, has_prev, lo, n_all, pos, quat,
-                    scl):  # pragma: no cover - compiled by numba
-    """Instances of leaves ``lo … lo + n − 1`` of ``n_all`` (laminae at rows ``lo + i``,
-    petioles at ``n_all + lo + i``) over nt keys.
-
-    ``world``, ``base`` (n, nt, 4, 4); ``pet_r`` (n, nt, 4) the petiole's rotation in
-    the leaf frame and ``pet_s`` (n, nt, 3) its scale (the ``leaf_tracks`` kernel);
-    ``scale`` (n,). Out: ``pos``, ``scl`` (2 n_all, nt, 3), ``quat`` (2 n_all, nt, 4): the
-    lamina's rotation is world's, the petiole's base ⊗ petiole (w ≥ 0 each, then signs
-    continuous from ``prev`` (2 n_all, 4) where ``has_prev``, else from the first key).
+def _track_instances(lam_t, lam_r, pet_r, pet_s, att, bidx, bw, scale, prev, has_prev,
+                     i0, i1, lo, n_all, fo, pos, quat, scl):  # pragma: no cover - numba
+    """Instances of leaves ``lo + i`` for ``i0 ≤ i < i1`` from their leaf-frame tracks
+    (rows ``i`` of ``lam_t`` (n, nt, 3), ``lam_r`` (n, nt, 4), ``pet_r`` (n, nt, 4),
+    ``pet_s`` (n, nt, 3): the glTF export's one-pass kernel, ``_lamina_tracks``), placed
+    by ``base = branch · attachment`` (``att`` (L, 12) rows 0-2, ``bidx`` (L,), ``bw``
+    (B, nt, 12), the pose kernels' own inputs, multiplied as :func:`_leaves` does):
+    the lamina at ``base · lam_t`` turned ``q(base) ⊗ lam_r``, the petiole at the base
+    turned ``q(base) ⊗ pet_r`` (w ≥ 0 each, then signs continuous from ``prev`` where
+    ``has_prev``, else from the first key). Laminae at rows ``lo + i``, petioles at
+    ``n_all + lo + i``, key ``f`` at ``fo + f`` of ``pos``, ``scl`` (2 n_all, fo + nt, 3)
+    and ``quat`` (2 n_all, fo + nt, 4).
     """
-    n, nt = world.shape[0], world.shape[1]
-    for i in range(n):
-        s = scale[i]
-        for part in range(2):
-            r = lo + i + part * n_all
-            px = py = pz = pw = 0.0
-            if has_prev:
-                px, py, pz, pw = prev[r, 0], prev[r, 1], prev[r, 2], prev[r, 3]
-            for f in range(nt):
-                m = world[i, f] if part == 0 else base[i, f]
-                pos[r, f, 0] = m[0, 3]
-                pos[r, f, 1] = m[1, 3]
-                pos[r, f, 2] = m[2, 3]
-                x, y, z, w = _quat(m[0, 0], m[0, 1], m[0, 2], m[1, 0], m[1, 1], m[1, 2],
-                                   m[2, 0], m[2, 1], m[2, 2])
+    nt = lam_t.shape[1]
+    for i in range(i0, i1):
+        g = lo + i
+        a00, a01, a02, a03 = att[g, 0], att[g, 1], att[g, 2], att[g, 3]
+        a10, a11, a12, a13 = att[g, 4], att[g, 5], att[g, 6], att[g, 7]
+        a20, a21, a22, a23 = att[g, 8], att[g, 9], att[g, 10], att[g, 11]
+        bb = bw[bidx[g]]
+        s = scale[g]
+        rl, rp = g, n_all + g
+        lx = ly = lz = lw = px = py = pz = pw = 0.0
+        if has_prev:
+            lx, ly, lz, lw = prev[rl, 0], prev[rl, 1], prev[rl, 2], prev[rl, 3]
+            px, py, pz, pw = prev[rp, 0], prev[rp, 1], prev[rp, 2], prev[rp, 3]
+        for f in range(nt):
+            q = bb[f]
+            # base = branch · attachment, row by row
+            b00 = q[0] * a00 + q[1] * a10 + q[2] * a20
+            b01 = q[0] * a01 + q[1] * a11 + q[2] * a21
+            b02 = q[0] * a02 + q[1] * a12 + q[2] * a22
+            b03 = q[0] * a03 + q[1] * a13 + q[2] * a23 + q[3]
+            b10 = q[4] * a00 + q[5] * a10 + q[6] * a20
+            b11 = q[4] * a01 + q[5] * a11 + q[6] * a21
+            b12 = q[4] * a02 + q[5] * a12 + q[6] * a22
+            b13 = q[4] * a03 + q[5] * a13 + q[6] * a23 + q[7]
+            b20 = q[8] * a00 + q[9] * a10 + q[10] * a20
+            b21 = q[8] * a01 + q[9] * a11 + q[10] * a21
+            b22 = q[8] * a02 + q[9] * a12 + q[10] * a22
+            b23 = q[8] * a03 + q[9] * a13 + q[10] * a23 + q[11]
+            tx, ty, tz = lam_t[i, f, 0], lam_t[i, f, 1], lam_t[i, f, 2]
+            pos[rl, fo + f, 0] = b00 * tx + b01 * ty + b02 * tz + b03
+            pos[rl, fo + f, 1] = b10 * tx + b11 * ty + b12 * tz + b13
+            pos[rl, fo + f, 2] = b20 * tx + b21 * ty + b22 * tz + b23
+            pos[rp, fo + f, 0], pos[rp, fo + f, 1], pos[rp, fo + f, 2] = b03, b13, b23
+            x, y, z, w = _quat(b00, b01, b02, b10, b11, b12, b20, b21, b22)
+            for part in range(2):
                 if part == 0:
-                    scl[r, f, 0] = s
-                    scl[r, f, 1] = s
-                    scl[r, f, 2] = s
+                    cx, cy, cz, cw = lam_r[i, f, 0], lam_r[i, f, 1], lam_r[i, f, 2], lam_r[i, f, 3]
+                    ox, oy, oz, ow = lx, ly, lz, lw
                 else:
-                    bx, by, bz, bw = pet_r[i, f, 0], pet_r[i, f, 1], pet_r[i, f, 2], pet_r[i, f, 3]
-                    x, y, z, w = (w * bx + x * bw + y * bz - z * by,
-                                  w * by - x * bz + y * bw + z * bx,
-                                  w * bz + x * by - y * bx + z * bw,
-                                  w * bw - x * bx - y * by - z * bz)
-                    if w < 0.0:
-                        x, y, z, w = -x, -y, -z, -w
-                    scl[r, f, 0] = pet_s[i, f, 0]
-                    scl[r, f, 1] = pet_s[i, f, 1]
-                    scl[r, f, 2] = pet_s[i, f, 2]
-                if (f > 0 or has_prev) and x * px + y * py + z * pz + w * pw < 0.0:
-                    x, y, z, w = -x, -y, -z, -w
-                quat[r, f, 0], quat[r, f, 1], quat[r, f, 2], quat[r, f, 3] = x, y, z, w
-                px, py, pz, pw = x, y, z, w
+                    cx, cy, cz, cw = pet_r[i, f, 0], pet_r[i, f, 1], pet_r[i, f, 2], pet_r[i, f, 3]
+                    ox, oy, oz, ow = px, py, pz, pw
+                ux = w * cx + x * cw + y * cz - z * cy
+                uy = w * cy - x * cz + y * cw + z * cx
+                uz = w * cz + x * cy - y * cx + z * cw
+                uw = w * cw - x * cx - y * cy - z * cz
+                if uw < 0.0:
+                    ux, uy, uz, uw = -ux, -uy, -uz, -uw
+                if (f > 0 or has_prev) and ux * ox + uy * oy + uz * oz + uw * ow < 0.0:
+                    ux, uy, uz, uw = -ux, -uy, -uz, -uw
+                r = rl if part == 0 else rp
+                qo = quat[r, fo + f]
+                qo[0], qo[1], qo[2], qo[3] = ux, uy, uz, uw
+                if part == 0:
+                    lx, ly, lz, lw = ux, uy, uz, uw
+                else:
+                    px, py, pz, pw = ux, uy, uz, uw
+            scl[rl, fo + f, 0], scl[rl, fo + f, 1], scl[rl, fo + f, 2] = s, s, s
+            for c in range(3):
+                scl[rp, fo + f, c] = pet_s[i, f, c]
 
 
 def _frame_instances(frames, prev, has_prev, pos, quat):  # pragma: no cover - numba
@@ -184,7 +211,7 @@ def _build(numba):
     glb = globals()
     glb["_quat"] = motion._quat
     opts = JIT_OPTIONS
-    return {"leaf_instances": numba.njit(**opts)(_leaf_instances),
+    return {"track_instances": numba.njit(**opts)(_track_instances),
             "frame_instances": numba.njit(**opts)(_frame_instances),
             "instance_rows": numba.njit(**opts)(_instance_rows)}
 

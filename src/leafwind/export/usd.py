@@ -69,6 +69,7 @@ there.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 from collections.abc import Callable, Iterator
@@ -109,7 +110,7 @@ USD_SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
 
 #: Instance-keys baked at once (a lamina or petiole or branch at a key; about 500 bytes
 #: each): fresh arrays for a few keys at a time cost their page faults again and again.
-_WINDOW_KEYS = 1 << 17
+_WINDOW_KEYS = 1 << 18
 
 #: Leaf-keys held at once while reducing keys: windows of ``_REDUCE_KEYS // leaves``
 #: keys (at least 3), about 140 bytes each.
@@ -125,6 +126,51 @@ def _pxr() -> Any:
     except ImportError:
         raise ExportError(f"USD export needs usd-core: {INSTALL}") from None
     return Gf, Sdf, Usd, UsdGeom, UsdShade, UsdUtils, Vt
+
+
+#: Per VtArray type: whether a fresh one's elements can be filled in place (see
+#: :func:`vt_rows`), probed once per process.
+_VT_IN_PLACE: dict[Any, bool] = {}
+
+
+def _vt_in_place(make: Any, k: int) -> bool:
+    """Probe ``make`` (a VtArray type of ``k`` floats per element), once: a fresh array
+    exposes its own elements, contiguous float32, through the buffer protocol, and the
+    bytes copied there make the array ``make.FromNumpy`` makes of them."""
+    ok = _VT_IN_PLACE.get(make)
+    if ok is None:
+        try:
+            probe = np.arange(4 * k, dtype=np.float32).reshape(4, k) * 0.75 - 2.0
+            arr = make(4)
+            view = np.asarray(arr)
+            ok = view.shape == (4, k) and view.dtype == np.float32 and not view.flags.owndata
+            if ok:
+                ctypes.memmove(view.__array_interface__["data"][0], probe.ctypes.data,
+                               probe.nbytes)
+                ok = bool(arr == make.FromNumpy(probe))
+        except Exception:  # any surprise: the documented FromNumpy
+            ok = False
+        _VT_IN_PLACE[make] = ok
+    return ok
+
+
+def vt_rows(make: Any, rows: NDArray[np.float32]) -> Any:
+    """``make.FromNumpy(rows)`` for a float32 (m, k) array and a vector or quaternion
+    VtArray type ``make`` (``Vt.Vec3fArray``, ``Vt.QuatfArray``), built faster:
+    ``FromNumpy`` converts element by element (about 2 GB/s, a tenth of a USD bake at
+    few keys), while a fresh VtArray of ``m`` elements is unshared and contiguous, so the
+    bytes are copied in at once (a memcpy, through its address: the buffer USD shows is
+    read-only). ``FromNumpy`` itself where the probe (:func:`_vt_in_place`) finds
+    otherwise or ``rows`` is not C-contiguous float32."""
+    if not (rows.ndim == 2 and rows.dtype == np.float32 and rows.flags.c_contiguous
+            and _vt_in_place(make, rows.shape[1])):
+        return make.FromNumpy(rows)
+    arr = make(rows.shape[0])
+    view = np.asarray(arr)
+    if view.shape != rows.shape or view.dtype != rows.dtype or view.flags.owndata:
+        return make.FromNumpy(rows)
+    ctypes.memmove(view.__array_interface__["data"][0], rows.ctypes.data, rows.nbytes)
+    return arr
 
 
 def require_usd() -> None:
@@ -156,7 +202,9 @@ def _quat_xyzw(m: NDArray) -> NDArray[np.float64]:
 def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
                   att: NDArray | None, *, prev: NDArray | None = None,
                   branch: NDArray | None = None, jit: bool | None = None,
-                  scratch: dict | None = None) -> tuple[NDArray, NDArray, NDArray]:
+                  scratch: dict | None = None,
+                  out: tuple[NDArray, NDArray, NDArray] | None = None
+                  ) -> tuple[NDArray, NDArray, NDArray]:
     """Instance positions (2L, n, 3), orientations (2L, n, 4; x, y, z, w) and scales
     (2L, n, 3) at keys ``lo:hi``: the laminae, then the petioles. Each rotation track's
     signs are continuous from ``prev`` (2L, 4), the key before ``lo`` (else w ≥ 0 at the
@@ -169,7 +217,9 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     export's track kernel and the quaternions in one pass per leaf-key, the petiole's
     world orientation as base ⊗ petiole. ``jit=False``: the numpy reference. ``scratch``:
     a dict that keeps the compiled pass's temporaries from one call to the next (windows
-    of one size reuse them rather than page in fresh ones).
+    of one size reuse them rather than page in fresh ones). ``out``: the three arrays to
+    write, (2L, d + n, k) each, the keys at ``d …`` (``d`` keys left for the caller: the
+    USD bake's key carried from the window before); returned as given.
     """
     from leafwind.export._usd_kernels import get_usd_kernels
     from leafwind.motion._kernels import get_kernels
@@ -185,34 +235,35 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         branch = eng.branch_world(t) if branch is None else branch
         scale = np.ascontiguousarray(scale)
         pl = float(scene.leaf_spec.petiole_length)
-        pos, scl = np.empty((2 * n, nt, 3)), np.empty((2 * n, nt, 3))
-        quat = np.empty((2 * n, nt, 4))
+        if out is None:
+            pos, scl = np.empty((2 * n, nt, 3)), np.empty((2 * n, nt, 3))
+            quat = np.empty((2 * n, nt, 4))
+        else:
+            pos, quat, scl = out
         has_prev = prev is not None
         prev_a = prev if has_prev else np.zeros((1, 4))
-        # A part of the leaves per thread, each from its poses to its instance rows.
-        edges = split(n, n * nt)
-
         pool = {} if scratch is None else scratch
 
+        def tmp(name: str, k: int) -> NDArray:
+            arr = pool.get(name)
+            if arr is None or arr.shape != (n, nt, k):
+                arr = pool[name] = np.empty((n, nt, k))
+            return arr
+
+        # The glTF export's one pass from the drives to the leaf-frame tracks (threaded by
+        # the engine), then each leaf placed by its base, a part of the leaves per thread.
+        lam_t, lam_r, pet_r, pet_s = tmp("lam_t", 3), tmp("lam_r", 4), tmp("pet_r", 4), \
+            tmp("pet_s", 3)
+        eng.lamina_tracks_into(np.ascontiguousarray(t), 0, n, scale, pl, lam_t, lam_r, pet_r,
+                               pet_s)
+        bw = np.ascontiguousarray(branch)
+        edges = split(n, n * nt)
+
         def part(k: int) -> None:
-            a, b = int(edges[k]), int(edges[k + 1])
-            m = b - a
-
-            def tmp(name: str, *shape: int) -> NDArray:
-                arr = pool.get((k, name))
-                if arr is None or arr.shape != shape:
-                    arr = pool[(k, name)] = np.empty(shape)
-                return arr
-
-            local, world, base = (tmp(nm, m, nt, 4, 4) for nm in ("local", "world", "base"))
-            eng.poses_into(t, noise=tmp("noise", m, 3, nt), angles=tmp("angles", m, nt, 3),
-                           displacement=tmp("disp", m, nt, 2), local=local, world=world,
-                           base=base, branch=branch, leaves=(a, b))
-            pet_r, pet_s = tmp("pet_r", m, nt, 4), tmp("pet_s", m, nt, 3)
-            kern["leaf_tracks"](local, scale[a:b], pl, tmp("lam_t", m, nt, 3),
-                                tmp("lam_r", m, nt, 4), pet_r, pet_s)
-            ukern["leaf_instances"](world, base, pet_r, pet_s, scale[a:b], prev_a, has_prev,
-                                    a, n, pos, quat, scl)
+            ukern["track_instances"](lam_t, lam_r, pet_r, pet_s, eng._att12, eng._bidx, bw,
+                                     scale, prev_a, has_prev, int(edges[k]),
+                                     int(edges[k + 1]), 0, n, pos.shape[1] - nt, pos, quat,
+                                     scl)
 
         in_threads(part, len(edges) - 1, pool="motion")
         return pos, quat, scl
@@ -228,7 +279,12 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     lam_s = np.broadcast_to(scale[:, None, None], (*world.shape[:2], 3))
     pos = np.concatenate([world[..., :3, 3], base[..., :3, 3]])
     quat = np.concatenate([_quat_xyzw(world), _quat_xyzw(pet_w)])
-    return pos, _continuous(quat, prev), np.concatenate([lam_s, pet_s])
+    res = pos, _continuous(quat, prev), np.concatenate([lam_s, pet_s])
+    if out is None:
+        return res
+    for dst, src in zip(out, res, strict=True):
+        dst[:, dst.shape[1] - src.shape[1]:] = src
+    return out
 
 
 def _continuous(quat: NDArray, prev: NDArray | None) -> NDArray:
@@ -622,15 +678,21 @@ class _InstancerSamples:
                *, last: bool, loop: bool) -> None:
         """Keys ``a … a + K − 1`` (times ``t``, (K,)) of ``pos`` (m, K', 3), ``quat``
         (m, K', 4) and ``scl`` (m, K', 3; None with static scales), where K' is K, or
-        K − 1 after the first window (its first key is the one carried from before)."""
+        K − 1 after the first window (its first key is the one carried from before);
+        after the first, K' = K leaves key 0 for the carried key, written here."""
         from pxr import Sdf, Vt
 
         if self.carry is not None:
             c = self.carry
-            pos = np.concatenate([c[0][:, None], pos], 1)
-            quat = np.concatenate([c[1][:, None], quat], 1)
-            if scl is not None:
-                scl = np.concatenate([c[2][:, None], scl], 1)
+            if pos.shape[1] == t.size:     # a slot left for the carried key
+                pos[:, 0], quat[:, 0] = c[0], c[1]
+                if scl is not None:
+                    scl[:, 0] = c[2]
+            else:
+                pos = np.concatenate([c[0][:, None], pos], 1)
+                quat = np.concatenate([c[1][:, None], quat], 1)
+                if scl is not None:
+                    scl = np.concatenate([c[2][:, None], scl], 1)
         if self.first is None:
             self.first = (pos[:, 0].copy(), quat[:, 0].copy(),
                           None if scl is None else scl[:, 0].copy())
@@ -665,9 +727,9 @@ class _InstancerSamples:
                   "velocities": Vt.Vec3fArray, "angular": Vt.Vec3fArray}
         with Sdf.ChangeBlock():
             for name, path in paths.items():
-                values, make = rows[name], arrays[name].FromNumpy
+                values, make = rows[name], arrays[name]
                 for j in range(n_rows):
-                    layer.SetTimeSample(path, float(a + int(kept[j])), make(values[j]))
+                    layer.SetTimeSample(path, float(a + int(kept[j])), vt_rows(make, values[j]))
         self.carry = (pos[:, -1].copy(), quat[:, -1].copy(),
                       None if scl is None else scl[:, -1].copy())
 
@@ -688,26 +750,41 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
     spans = [(a, b, a if k == 0 else a + 1)
              for k, (a, b) in enumerate(_windows(n_keys, size))]
     scratch: dict = {}   # the motion's temporaries, reused window after window
+    # The leaves' samples in two sets of arrays, window k in set k % 2 (the motion runs
+    # one window ahead), with a slot for the carried key after the first window: no
+    # fresh arrays to page in, no concatenation.
+    buffers: dict = {}
+    n_l = len(rig.leaves)
 
-    def motion(lo: int, b: int) -> tuple[Any, Any]:
+    def buffer(k: int, keys: int) -> tuple[NDArray, NDArray, NDArray]:
+        got = buffers.get(k % 2)
+        if got is None or got[0].shape[1] != keys:
+            got = buffers[k % 2] = (np.empty((2 * n_l, keys, 3)),
+                                    np.empty((2 * n_l, keys, 4)),
+                                    np.empty((2 * n_l, keys, 3)))
+        return got
+
+    def motion(k: int) -> tuple[Any, Any]:
         # Signs continue from the window before in this thread (_continue_signs), so that
         # the next window's motion can run while this one's samples are written.
+        a, b, lo = spans[k]
         t_new = times[lo:b + 1]
         frames = branch_world(rig, t_new)
         br = None if branches is None else _branch_samples(scene, t_new, frames, None)
-        lv = None if leaves is None else _leaf_samples(scene, times, lo, b + 1, att,
-                                                       branch=frames, scratch=scratch)
+        lv = None if leaves is None else _leaf_samples(
+            scene, times, lo, b + 1, att, branch=frames, scratch=scratch,
+            out=buffer(k, b + 1 - a))
         return br, lv
 
     if progress is not None:
         progress(0, n_keys)
     # The motion (compiled, the GIL released) one window ahead of USD's authoring.
     with ThreadPoolExecutor(1) as ahead:
-        pending = ahead.submit(motion, spans[0][2], spans[0][1])
-        for k, (a, b, _) in enumerate(spans):
+        pending = ahead.submit(motion, 0)
+        for k, (a, b, lo) in enumerate(spans):
             br, lv = pending.result()
             if k + 1 < len(spans):
-                pending = ahead.submit(motion, spans[k + 1][2], spans[k + 1][1])
+                pending = ahead.submit(motion, k + 1)
             last = b == n_keys - 1
             if branches is not None:
                 bpos, bquat = br
@@ -715,8 +792,8 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
                                 None, last=last, loop=loop)
             if leaves is not None:
                 pos, quat, scl = lv
-                leaves.window(a, times[a:b + 1], pos, _continue_signs(quat, leaves.prev), scl,
-                              last=last, loop=loop)
+                _continue_signs(quat[:, lo - a:], leaves.prev)
+                leaves.window(a, times[a:b + 1], pos, quat, scl, last=last, loop=loop)
             del br, lv
             if progress is not None:
                 progress(b + 1, n_keys)
