@@ -207,37 +207,31 @@ def _bake_branches(rig: Any, times: NDArray[np.float64],
                    world: NDArray | None = None) -> tuple[NDArray, NDArray]:
     """Each branch's translation (B, T, 3) and rotation (B, T, 4) in its parent's frame.
 
-    ``world``: :func:`branch_world` (compiled), composed here as ``Rpᵀ·R``, ``Rpᵀ·(t -
-    tp)`` with the compiled quaternions; else ``BranchSet.poses`` and the numpy reference
+    ``world``: :func:`branch_world` (compiled), composed by the compiled
+    ``branch_locals`` kernel (``Rpᵀ·R``, ``Rpᵀ·(t − tp)``, the quaternions and their signs'
+    continuity in one pass); else ``BranchSet.poses`` and the numpy reference
     (``mat_inverse_rigid``, ``quat_from_mat``), which the compiled path is tested against.
     """
     from leafwind.motion import mat_inverse_rigid, quat_from_mat
     from leafwind.motion._kernels import get_kernels
 
     n_b = len(rig.branches)
+    kern = None if world is None else get_kernels()
+    if kern is not None:
+        t_out = np.empty((n_b, times.size, 3))
+        r_out = np.empty((n_b, times.size, 4))
+        kern["branch_locals"](np.ascontiguousarray(world, dtype=np.float64),
+                              np.ascontiguousarray(rig.branches.parent, dtype=np.int64),
+                              t_out, r_out)
+        return t_out, r_out
     parent = rig.branches.parent
     has_parent = (parent >= 0)[:, None, None, None]
     up = np.maximum(parent, 0)
-    roots = np.flatnonzero(parent < 0)
     t_out = np.empty((n_b, times.size, 3))
     r_out = np.empty((n_b, times.size, 4))
-    kern = None if world is None else get_kernels()
     step = max(1, _CHUNK_KEYS // max(1, n_b))
     for lo in range(0, times.size, step):
         sl = slice(lo, lo + step)
-        if kern is not None:
-            w = np.asarray(world)[:, sl].reshape(n_b, -1, 3, 4)
-            rot, pos = w[..., :3], w[..., 3:]
-            rpt = np.swapaxes(rot[up], -1, -2)
-            m = np.empty((*w.shape[:2], 4, 4))
-            m[..., :3, :3] = rpt @ rot
-            m[roots, :, :3, :3] = rot[roots]
-            t_out[:, sl] = (rpt @ (pos - pos[up]))[..., 0]
-            t_out[roots, sl] = pos[roots, ..., 0]
-            q = np.empty((m.shape[0] * m.shape[1], 4))
-            kern["quats"](m.reshape(-1, 4, 4), q)
-            r_out[:, sl] = q.reshape(*m.shape[:2], 4)
-            continue
         if world is None:
             branch = rig.branches.poses(times[sl])                   # (B, t, 4, 4) world
         else:

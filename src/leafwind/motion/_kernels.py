@@ -698,6 +698,46 @@ def _leaf_tracks(local, scale, pl, lam_t, lam_r, pet_r, pet_s):  # pragma: no co
             pet_s[i, f, 2] = sc * stretch
 
 
+def _branch_locals(world, parent, t_out, r_out):  # pragma: no cover - compiled by numba
+    """Each branch in its parent's frame from the branch frames ``world`` (B, T, 12; rows
+    0-2): translation ``Rpᵀ·(t − tp)`` into ``t_out`` (B, T, 3) and the quaternion of
+    ``Rpᵀ·R`` into ``r_out`` (B, T, 4), a root's own frame; each track's signs
+    continuous (key k flipped when its dot with key k − 1 is negative), as
+    ``leafwind.export._bake._bake_branches``' numpy reference and ``quat_continuous``."""
+    nb, nt = world.shape[0], world.shape[1]
+    for b in range(nb):
+        p = parent[b]
+        px = py = pz = pw = 0.0
+        for f in range(nt):
+            w = world[b, f]
+            if p < 0:
+                r00, r01, r02 = w[0], w[1], w[2]
+                r10, r11, r12 = w[4], w[5], w[6]
+                r20, r21, r22 = w[8], w[9], w[10]
+                tx, ty, tz = w[3], w[7], w[11]
+            else:
+                q = world[p, f]
+                r00 = q[0] * w[0] + q[4] * w[4] + q[8] * w[8]
+                r01 = q[0] * w[1] + q[4] * w[5] + q[8] * w[9]
+                r02 = q[0] * w[2] + q[4] * w[6] + q[8] * w[10]
+                r10 = q[1] * w[0] + q[5] * w[4] + q[9] * w[8]
+                r11 = q[1] * w[1] + q[5] * w[5] + q[9] * w[9]
+                r12 = q[1] * w[2] + q[5] * w[6] + q[9] * w[10]
+                r20 = q[2] * w[0] + q[6] * w[4] + q[10] * w[8]
+                r21 = q[2] * w[1] + q[6] * w[5] + q[10] * w[9]
+                r22 = q[2] * w[2] + q[6] * w[6] + q[10] * w[10]
+                dx, dy, dz = w[3] - q[3], w[7] - q[7], w[11] - q[11]
+                tx = q[0] * dx + q[4] * dy + q[8] * dz
+                ty = q[1] * dx + q[5] * dy + q[9] * dz
+                tz = q[2] * dx + q[6] * dy + q[10] * dz
+            t_out[b, f, 0], t_out[b, f, 1], t_out[b, f, 2] = tx, ty, tz
+            x, y, z, qw = _quat(r00, r01, r02, r10, r11, r12, r20, r21, r22)
+            if f > 0 and x * px + y * py + z * pz + qw * pw < 0.0:
+                x, y, z, qw = -x, -y, -z, -qw
+            r_out[b, f, 0], r_out[b, f, 1], r_out[b, f, 2], r_out[b, f, 3] = x, y, z, qw
+            px, py, pz, pw = x, y, z, qw
+
+
 def _quats(m, q):  # pragma: no cover - compiled by numba
     """``q[j] = quat_from_mat(m[j])`` for (N, 4, 4) → (N, 4) (x, y, z, w), w ≥ 0."""
     for j in range(m.shape[0]):
@@ -729,6 +769,7 @@ def _build(numba):
         "leaf_tracks": numba.njit(**opts)(_leaf_tracks),
         "lamina_tracks": numba.njit(**opts)(_lamina_tracks),
         "quats": numba.njit(**opts)(_quats),
+        "branch_locals": numba.njit(**opts)(_branch_locals),
         "branches": numba.njit(**opts)(_branches),
         "flutter": numba.njit(**opts)(_flutter),
         "sincos": numba.njit(**opts)(_sincos_array),
