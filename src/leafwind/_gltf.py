@@ -515,6 +515,11 @@ class GltfPacker:
 
     def glb(self) -> bytes:
         """The whole document as one binary glTF (``.glb``)."""
+        return b"".join(self.glb_parts())
+
+    def glb_parts(self) -> list[Any]:
+        """The ``.glb``'s bytes as consecutive pieces (bytes-like), to be written one
+        after another (``file.writelines``) without joining them into one copy first."""
         doc, blobs, size, _ = self._finish(embed=True, stem="")
         js = self._json_parts(doc)
         n_js = sum(len(b) for b in js)
@@ -528,7 +533,7 @@ class GltfPacker:
                               f"32-bit), this one would be {total:,}: export .gltf (with a "
                               f".bin beside it) or keep fewer keys", param="output")
         parts[0] = struct.pack("<III", _GLB_MAGIC, 2, total)
-        return b"".join(parts)
+        return parts
 
     def gltf_files(self, stem: str) -> dict[str, bytes]:
         """``{file name: bytes}``: ``stem.gltf`` (JSON) last, first the buffer

@@ -26,6 +26,7 @@ import socket
 import stat
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 from leafwind import _signals
 from leafwind.errors import ExportError, LeafwindError
@@ -430,9 +431,12 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str | None = None) -> I
         raise ExportError(f"cannot write {str(path)!r}: {_reason(exc)}") from None
 
 
-def _write(tmp: Path, data: bytes) -> None:
+def _write(tmp: Path, data: bytes | list[Any]) -> None:
     with open(tmp, "wb") as fh:
-        fh.write(data)
+        if isinstance(data, list):
+            fh.writelines(data)
+        else:
+            fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
 
@@ -470,8 +474,9 @@ def write_files_atomic(
     return order
 
 
-def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically and return the path."""
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes | list[Any]) -> Path:
+    """Write ``data`` (bytes, or a list of bytes-like pieces written one after another)
+    to ``path`` atomically and return the path."""
     with atomic_path(path) as tmp:
         _write(tmp, data)
     return Path(path)

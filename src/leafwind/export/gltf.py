@@ -537,14 +537,20 @@ def gltf_bytes(scene: Any, *, fmt: str = "glb", stem: str = "scene",
     """
     if fmt not in ("glb", "gltf"):
         raise ExportError(param="fmt", value=fmt, allowed="'glb' or 'gltf'")
-    if fmt == "glb" and options.get("tolerance") is None:
+    if fmt == "glb":
+        return {f"{stem}.glb": b"".join(_glb_parts(scene, options))}
+    with _gc_paused():
+        return scene_packer(scene, **options).gltf_files(stem)
+
+
+def _glb_parts(scene: Any, options: dict[str, Any]) -> list[Any]:
+    """The ``.glb`` of ``scene`` as pieces (:meth:`GltfPacker.glb_parts`), its size
+    checked first from the estimate where every key is kept."""
+    if options.get("tolerance") is None:
         check_glb_size(export_estimate(scene, duration=options.get("duration"),
                                        fps=options.get("fps")))
     with _gc_paused():
-        packer = scene_packer(scene, **options)
-        if fmt == "glb":
-            return {f"{stem}.glb": packer.glb()}
-        return packer.gltf_files(stem)
+        return scene_packer(scene, **options).glb_parts()
 
 
 @contextmanager
@@ -575,10 +581,10 @@ def save_gltf(path: str | os.PathLike[str], scene: Any, **options: Any) -> list[
     target = check_gltf_path(path)
     check_writable(target)
     fmt = target.suffix.lower().lstrip(".")
+    if fmt == "glb":   # the pieces written one after another: no joined copy
+        return [write_bytes_atomic(target, _glb_parts(scene, options))]
     files = gltf_bytes(scene, fmt=fmt, stem=target.stem, **options)
     main_name = f"{target.stem}.{fmt}"
-    if fmt == "glb":
-        return [write_bytes_atomic(target, files[main_name])]
     sides = [n for n in files if n != main_name]
     written = write_files_atomic(
         {target: files[main_name], **{target.with_name(n): files[n] for n in sides}},
