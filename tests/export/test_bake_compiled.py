@@ -15,11 +15,13 @@ def _scene(name):
     return {"default": sc, "twig": sc.with_(layout={"kind": "twig", "pairs": 3}),
             "canopy": sc.with_(layout={"kind": "canopy", "count": 200}, wind={"sync": 0.3}),
             "anchored": sc.with_(layout={"kind": "canopy", "count": 200},
-                                 motion={"x": {"anchored": True, "period": 16.0}})}[name]
+                                 motion={"x": {"anchored": True, "period": 16.0}}),
+            "tree": sc.with_(layout={"kind": "tree", "count": 60}, wind={"preset": "gale"})
+            }[name]
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["default", "twig", "canopy", "anchored"])
+@pytest.mark.parametrize("name", ["default", "twig", "tree", "canopy", "anchored"])
 @pytest.mark.parametrize("loop", [False, True])
 def test_compiled_leaf_tracks_equal_the_reference(name, loop):
     sc = _scene(name)
@@ -85,7 +87,7 @@ def test_one_pass_tracks_equal_the_two_pass_route_bit_for_bit(name):
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["default", "canopy", "anchored"])
+@pytest.mark.parametrize("name", ["default", "twig", "tree", "canopy", "anchored"])
 def test_compiled_usd_samples_equal_the_reference(name):
     pytest.importorskip("pxr")
     from leafwind.export._bake import _nearest_rigid
@@ -172,7 +174,7 @@ def test_compiled_usd_rows_equal_the_numpy_rows():
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["default", "canopy", "canopy2000"])
+@pytest.mark.parametrize("name", ["default", "twig", "tree", "canopy", "canopy2000"])
 def test_compiled_branch_tracks_equal_the_reference(name):
     """Branches in their parents' frames from the compiled branch frames (3×3 products and
     the compiled quaternions) equal the numpy reference (BranchSet.poses, 4×4 inverse and
@@ -193,7 +195,7 @@ def test_compiled_branch_tracks_equal_the_reference(name):
 
 
 @needs_jit
-@pytest.mark.parametrize("name", ["twig", "canopy"])
+@pytest.mark.parametrize("name", ["twig", "tree", "canopy"])
 def test_compiled_usd_branch_samples_equal_the_reference(name):
     """The branch instancer's world positions and orientations (signs continued from the
     key before) from the compiled branch frames equal ``BranchSet.poses``' (1e-12)."""

@@ -193,6 +193,11 @@ def test_cli_prints_the_warning_as_one_line(tmp_path, capsys):
      "must be a <circle> or <ellipse>, got <rect>"),
     ("a.svg", _svg('<circle id="attachment" cx="1e999"/><polygon points="0,0 1,0 0,1"/>'),
      "cx is not finite"),
+    # found by tests/test_fuzz.py: a finite centre whose transforms overflow (tan 90° is
+    # 1.6e16, times 1e300)
+    ("a.svg", _svg('<g transform="skewX(90)"><polygon points="0,0 1,0 0,1"/>'
+                   '<circle id="attachment" cx="0" cy="0" transform="scale(1e300)"/></g>'),
+     "id='attachment': its numbers are out of range"),
 ])
 def test_bad_declarations_are_errors(tmp_path, name, text, needle):
     (tmp_path / name).write_text(text)

@@ -556,8 +556,9 @@ def svg_attachment(text: str, name: str = "SVG") -> NDArray[np.float64] | None:
         if tag in _SKIP or not tag:
             continue
         if el.get("transform"):
-            m = m @ parse_transform(el.get("transform", ""),
-                                    f"{name}: <{tag}> id={el.get('id')!r} transform")
+            with np.errstate(all="ignore"):  # overflow shows as a non-finite centre, below
+                m = m @ parse_transform(el.get("transform", ""),
+                                        f"{name}: <{tag}> id={el.get('id')!r} transform")
         if el.get("id") == ATTACHMENT_ID:
             if tag not in ("circle", "ellipse"):
                 raise GeometryError(
@@ -570,6 +571,12 @@ def svg_attachment(text: str, name: str = "SVG") -> NDArray[np.float64] | None:
                 centre.append(sc.number(attr))
                 if not sc.at_end():
                     raise sc.error(f"{attr} must be a number in user units")
-            return _apply(m, centre)
+            with np.errstate(all="ignore"):
+                at = _apply(m, centre)
+            if not np.all(np.isfinite(at)):
+                raise GeometryError(f"{name}: <{tag}> id={ATTACHMENT_ID!r}: its numbers are "
+                                    "out of range (the centre, with its transforms, overflows "
+                                    "to infinity)")
+            return at
         stack.extend((child, m) for child in reversed(el))
     return None
