@@ -71,7 +71,10 @@ def test_peak_memory_is_a_tile_not_the_file(tmp_path):
     full = sc.n_leaves * t.size * 352  # the file's arrays, float64
     tile = sc.n_leaves * t.size // 10
     sc.rig._engine()  # the scene and its engine are built before we count
-    stream_poses(sc, tmp_path / "warm.npz", t[:2])
+    # The same call once before counting: whatever is made lazily on a first call (a
+    # kernel loaded from numba's cache for a signature not used yet in this process, a
+    # worker pool) is made then, so the count is the same whichever tests ran before.
+    stream_poses(sc, tmp_path / "warm.npz", t, tile=tile)
     tracemalloc.start()
     try:
         stream_poses(sc, tmp_path / "p.npz", t, tile=tile)
