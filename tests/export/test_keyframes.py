@@ -124,3 +124,33 @@ def test_shared_keys_serve_every_channel_within_its_tolerance():
     assert reduce_keys(t, calm, 1e-3)[0].size < kept.size
     with pytest.raises(ExportError, match="tolerance"):
         reduce_keys_shared(t, [(calm, -1.0, False)])
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tol=st.sampled_from([0.0, 1e-5, 1e-4, 1e-3, 1e-2, 0.1,
+                                                             10.0]),
+       n=st.integers(2, 200), rotation=st.booleans())
+def test_compiled_reduction_keeps_the_numpy_reference_keys(seed, tol, n, rotation):
+    """The compiled greedy (the default with numba) keeps exactly the keys the numpy
+    reference keeps, per channel and shared, on random walks of every roughness, NaN
+    channels included (every key kept)."""
+    from leafwind.export._key_kernels import get_key_kernels
+    from leafwind.export.keyframes import reduce_keys_shared
+
+    if get_key_kernels() is None:
+        pytest.skip("numba unavailable or disabled")
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.01, 0.1, n))
+    if rotation:
+        v = np.stack([_random_walk_quats(rng, n, step) for step in (0.001, 0.05, 0.5)])
+    else:
+        v = np.cumsum(rng.normal(size=(3, n, 3)) * [[[1e-4]], [[1e-2]], [[0.3]]], axis=1)
+    v = np.concatenate([v, np.full((1, n, v.shape[2]), np.nan)])
+    fast = reduce_keys(t, v, tol, rotation=rotation)
+    ref = reduce_keys(t, v, tol, rotation=rotation, jit=False)
+    assert [k.tolist() for k in fast] == [k.tolist() for k in ref]
+    assert fast[-1].size == n                          # the NaN channel keeps every key
+    tracks = [(v[:3], tol, rotation), (np.cumsum(rng.normal(size=(2, n, 3)), axis=1) * 1e-3,
+                                       2 * tol, False)]
+    assert (reduce_keys_shared(t, tracks).tolist()
+            == reduce_keys_shared(t, tracks, jit=False).tolist())

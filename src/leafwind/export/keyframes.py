@@ -109,6 +109,12 @@ def sample_linear(times: ArrayLike, values: ArrayLike, t: ArrayLike, *,
     return v[i] + u[:, None] * (v[i + 1] - v[i])
 
 
+def _kernels() -> dict | None:
+    from leafwind.export._key_kernels import get_key_kernels
+
+    return get_key_kernels()
+
+
 def _segment_error(times: NDArray, values: NDArray, start: NDArray, end: NDArray,
                    rotation: bool) -> NDArray:
     """Largest error over the inner keys of segment [start, end] of each channel, (C,)."""
@@ -131,7 +137,7 @@ def _segment_error(times: NDArray, values: NDArray, start: NDArray, end: NDArray
 
 
 def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
-                rotation: bool = False) -> list[NDArray[np.intp]]:
+                rotation: bool = False, jit: bool | None = None) -> list[NDArray[np.intp]]:
     """Indices of the keys to keep for each of ``C`` channels.
 
     Parameters
@@ -145,6 +151,10 @@ def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
         or angle in radians (rotation), ≥ 0.
     rotation : bool
         The channels are quaternions, interpolated by slerp.
+    jit : bool, optional
+        False: the numpy path (the reference), else the compiled greedy where numba is
+        (:mod:`leafwind.export._key_kernels`: the same segments, the same errors, each
+        segment's test stopped at its first key past the tolerance).
 
     Returns
     -------
@@ -162,6 +172,13 @@ def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
         raise ExportError(param="tolerance", value=float(eps.min()), allowed="≥ 0")
     if n <= 2:
         return [np.arange(n, dtype=np.intp) for _ in range(n_ch)]
+    kern = None if jit is False else _kernels()
+    if kern is not None:
+        out = np.empty((n_ch, n), dtype=np.int64)
+        counts = np.empty(n_ch, dtype=np.int64)
+        kern["reduce"](np.ascontiguousarray(t), np.ascontiguousarray(v),
+                       np.ascontiguousarray(eps), bool(rotation), MAX_SPAN, out, counts)
+        return [out[c, :counts[c]].astype(np.intp) for c in range(n_ch)]
     kept: list[list[int]] = [[0] for _ in range(n_ch)]
     start = np.zeros(n_ch, dtype=np.intp)
     end = np.full(n_ch, 2, dtype=np.intp)   # candidate end of each channel's segment
@@ -186,7 +203,7 @@ def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
 
 
 def reduce_keys_shared(times: ArrayLike, tracks: list[tuple[ArrayLike, ArrayLike, bool]], *,
-                       max_span: int = MAX_SPAN) -> NDArray[np.intp]:
+                       max_span: int = MAX_SPAN, jit: bool | None = None) -> NDArray[np.intp]:
     """One set of key indices that serves every channel of ``tracks`` at once.
 
     For formats whose channels share their key times (a USD array attribute holds every
@@ -202,6 +219,9 @@ def reduce_keys_shared(times: ArrayLike, tracks: list[tuple[ArrayLike, ArrayLike
         (C,) array ≥ 0, ``rotation`` whether they are slerped quaternions.
     max_span : int
         Longest segment, keys (≥ 2).
+    jit : bool, optional
+        False: the numpy path (the reference), else each segment tested by a compiled
+        pass that stops at the first key past a tolerance (as :func:`reduce_keys`).
 
     Returns
     -------
@@ -221,13 +241,23 @@ def reduce_keys_shared(times: ArrayLike, tracks: list[tuple[ArrayLike, ArrayLike
         prepared.append((v, eps, bool(rotation)))
     if n <= 2:
         return np.arange(n, dtype=np.intp)
+    kern = None if jit is False else _kernels()
+    if kern is not None:
+        t = np.ascontiguousarray(t)
+        prepared = [(np.ascontiguousarray(v), np.ascontiguousarray(eps), rot)
+                    for v, eps, rot in prepared]
+
+        def holds(start: int, end: int) -> bool:
+            return all(kern["all_ok"](t, v, eps, rot, start, end) for v, eps, rot in prepared)
+    else:
+        def holds(start: int, end: int) -> bool:
+            return all(np.all(_segment_error(t, v, np.full(v.shape[0], start),
+                                             np.full(v.shape[0], end), rot) <= eps)
+                       for v, eps, rot in prepared)
     kept = [0]
     start, end = 0, 2
     while end < n:
-        ok = end - start <= max_span and all(
-            np.all(_segment_error(t, v, np.full(v.shape[0], start), np.full(v.shape[0], end),
-                                  rot) <= eps)
-            for v, eps, rot in prepared)
+        ok = end - start <= max_span and holds(start, end)
         if ok:
             end += 1
         else:
