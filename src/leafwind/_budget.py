@@ -88,8 +88,9 @@ EXPORT_FILE_BYTES_PER_LEAF_KEY = 64
 USD_BYTES_PER_LEAF_KEY = 448
 #: ``export`` to USD: per leaf, the instancer's static arrays and the baking window.
 USD_BYTES_PER_LEAF = 1 * KiB
-#: ``export`` to USD: the bake's working set, whatever the scene (windows of about 128k
-#: instance-keys, one baking while the one before is written).
+#: ``export`` to USD: the bake's working set, whatever the scene (windows of about 256k
+#: instance-keys, one baking while the one before is written: 73 MiB of numpy arrays
+#: measured at the peak for a 2,000-leaf canopy over 241 keys).
 USD_WINDOW_BYTES = 96 * MiB
 #: The procedural leaf texture (``--texture-size`` N): bytes per N² while it is painted.
 TEXTURE_BYTES_PER_PIXEL = 160

@@ -130,12 +130,18 @@ def test_vt_rows_make_what_from_numpy_makes():
     pytest.importorskip("pxr")
     from pxr import Vt
 
-    from leafwind.export.usd import vt_rows
+    from leafwind.export.usd import _vt_in_place, vt_rows
 
     rng = np.random.default_rng(3)
     for make, k in ((Vt.Vec3fArray, 3), (Vt.QuatfArray, 4)):
+        # the in-place fill is what this usd-core takes (else the bake is ~2x slower)
+        assert _vt_in_place(make, k)
         rows = rng.normal(size=(1001, k)).astype(np.float32)
-        assert vt_rows(make, rows) == make.FromNumpy(rows)
+        expected = make.FromNumpy(rows)
+        with pytest.MonkeyPatch.context() as mp:   # the fill, not FromNumpy, made it
+            mp.setattr(make, "FromNumpy", None, raising=False)
+            got = vt_rows(make, rows)
+        assert got == expected
         strided = rng.normal(size=(50, 2 * k)).astype(np.float32)[:, ::2]
         assert vt_rows(make, strided) == make.FromNumpy(np.ascontiguousarray(strided))
         assert len(vt_rows(make, rows[:0])) == 0
@@ -178,7 +184,7 @@ def test_compiled_usd_rows_equal_the_numpy_rows():
 def test_compiled_branch_tracks_equal_the_reference(name):
     """Branches in their parents' frames from the compiled branch frames (3×3 products and
     the compiled quaternions) equal the numpy reference (BranchSet.poses, 4×4 inverse and
-    product, quat_from_mat); the 2,000-leaf canopy's 121 keys take two passes of keys."""
+    product, quat_from_mat), the numpy reference in passes of keys (two at 2,000 leaves)."""
     from leafwind.export._bake import _bake_branches, branch_world
 
     sc = (load_scene().with_(layout={"kind": "canopy", "count": 2000})

@@ -154,3 +154,18 @@ def test_compiled_reduction_keeps_the_numpy_reference_keys(seed, tol, n, rotatio
                                        2 * tol, False)]
     assert (reduce_keys_shared(t, tracks).tolist()
             == reduce_keys_shared(t, tracks, jit=False).tolist())
+
+
+def test_compiled_reduction_stops_segments_at_max_span_as_the_reference():
+    """Past MAX_SPAN keys a segment ends whatever its error: linear data of 1,200 keys
+    keeps the same keys every MAX_SPAN on both paths; rotations must be quaternions."""
+    from leafwind.export.keyframes import MAX_SPAN
+
+    t = np.arange(1200) / 30.0
+    v = np.stack([t, 2 * t, -t], -1)[None] * [[[1.0]], [[0.5]]]
+    fast = reduce_keys(t, v, 1e-9)
+    ref = reduce_keys(t, v, 1e-9, jit=False)
+    assert [k.tolist() for k in fast] == [k.tolist() for k in ref]
+    assert fast[0].tolist() == [*range(0, 1199, MAX_SPAN), 1199]
+    with pytest.raises(ExportError, match="quaternions"):
+        reduce_keys(t[:5], np.zeros((1, 5, 3)), 0.1, rotation=True)

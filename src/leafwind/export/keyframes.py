@@ -166,6 +166,9 @@ def reduce_keys(times: ArrayLike, values: ArrayLike, tol: ArrayLike, *,
     if v.ndim != 3 or v.shape[1] != t.size:
         raise ExportError(param="values", value=f"shape {v.shape}",
                           allowed=f"of shape (C, {t.size}, k)")
+    if rotation and v.shape[2] != 4:
+        raise ExportError(param="values", value=f"shape {v.shape}",
+                          allowed=f"quaternions of shape (C, {t.size}, 4) with rotation=True")
     n_ch, n = v.shape[0], t.size
     eps = np.broadcast_to(np.asarray(tol, dtype=np.float64), (n_ch,))
     if np.any(~(eps >= 0)):
@@ -233,8 +236,9 @@ def reduce_keys_shared(times: ArrayLike, tracks: list[tuple[ArrayLike, ArrayLike
     prepared = []
     for values, tol, rotation in tracks:
         v = np.asarray(values, dtype=np.float64)
-        if v.ndim != 3 or v.shape[1] != n:
-            raise ExportError(f"values must have shape (C, {n}, k), got {v.shape}")
+        if v.ndim != 3 or v.shape[1] != n or (rotation and v.shape[2] != 4):
+            raise ExportError(f"values must have shape (C, {n}, k), k = 4 for rotations, "
+                              f"got {v.shape}")
         eps = np.broadcast_to(np.asarray(tol, dtype=np.float64), (v.shape[0],))
         if np.any(~(eps >= 0)):
             raise ExportError(f"tolerance must be ≥ 0, got {eps.min()}")

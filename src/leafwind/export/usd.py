@@ -167,7 +167,8 @@ def vt_rows(make: Any, rows: NDArray[np.float32]) -> Any:
         return make.FromNumpy(rows)
     arr = make(rows.shape[0])
     view = np.asarray(arr)
-    if view.shape != rows.shape or view.dtype != rows.dtype or view.flags.owndata:
+    if (view.shape != rows.shape or view.dtype != rows.dtype or view.flags.owndata
+            or not view.flags.c_contiguous or view.nbytes != rows.nbytes):
         return make.FromNumpy(rows)
     ctypes.memmove(view.__array_interface__["data"][0], rows.ctypes.data, rows.nbytes)
     return arr
@@ -211,11 +212,13 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
     first key). ``att``: the attachments made rigid (as the glTF export's leaf nodes;
     only the numpy path reads them).
 
-    Compiled (the default with numba): world and base frames from the pose kernels
-    (``Scene.poses``' pass; the attachments are rigid to rounding, so ``att`` is theirs;
-    ``branch``: its branch frames at these keys, if known), the petiole from the glTF
-    export's track kernel and the quaternions in one pass per leaf-key, the petiole's
-    world orientation as base ⊗ petiole. ``jit=False``: the numpy reference. ``scratch``:
+    Compiled (the default with numba): the glTF bake's one pass from the drives to the
+    leaf-frame tracks (``lamina_tracks_into``: the lamina ``local · F`` and the straight
+    petiole), then each leaf placed by ``base = branch · attachment`` (the pose kernels'
+    own inputs; the attachments are rigid to rounding, so ``att`` is theirs; ``branch``:
+    the branch frames at these keys, if known), the lamina at ``base · t`` turned
+    ``q(base) ⊗ q``, the petiole at the base turned ``q(base) ⊗ petiole``
+    (``_track_instances``). ``jit=False``: the numpy reference. ``scratch``:
     a dict that keeps the compiled pass's temporaries from one call to the next (windows
     of one size reuse them rather than page in fresh ones). ``out``: the three arrays to
     write, (2L, d + n, k) each, the keys at ``d …`` (``d`` keys left for the caller: the
