@@ -387,24 +387,9 @@ class GltfPacker:
         first = len(self.doc.accessors)
         if not n.size:
             return first
-        if self._run is None or self._run[2] != self._size:  # a new view
-            pad = _pad(self._size)
-            if pad:
-                self._blobs.append(b"\0" * pad)
-                self._size += pad
-            # pygltflib.BufferView's field order (JsonDict); its length grows with the runs.
-            view = JsonDict(buffer=0, byteOffset=self._size, byteLength=0)
-            self.doc.bufferViews.append(view)
-            self._run = (len(self.doc.bufferViews) - 1, view, self._size)
-        index, view, _ = self._run
+        index, _, at = self._extend_run(v)
         lengths = 4 * n * k  # float32: each accessor 4-byte aligned in the view
-        offsets = view["byteLength"] + np.cumsum(lengths) - lengths
-        # Kept as it is (the file is joined from buffer pieces): no copy; the caller's
-        # values must not change afterwards.
-        self._blobs.append(memoryview(v).cast("B"))  # len() in bytes, as the others
-        self._size += 4 * v.size
-        view["byteLength"] += 4 * v.size
-        self._run = (index, view, self._size)
+        offsets = at + np.cumsum(lengths) - lengths
         # The JSON of add_accessor's JsonDicts (pygltflib's field order), at their offsets.
         entry = (f'{{"bufferView":{index},"byteOffset":%d,"componentType":5126,'
                  '"normalized":false,"count":%d,"type":"%s"}')
@@ -419,6 +404,46 @@ class GltfPacker:
             self.doc.accessors += json_entries(entry, n.size, offsets, n,
                                                _TYPE_NAMES[k].tolist(), run=True)
         return first
+
+    def _extend_run(self, v: NDArray[np.float32]) -> tuple[int, JsonDict, int]:
+        """Append the float32 values ``v`` (C-contiguous) to the run's buffer view (a new
+        view when something else was stored since the run before); return the view's
+        index, the view and where in it the values start."""
+        if self._run is None or self._run[2] != self._size:  # a new view
+            pad = _pad(self._size)
+            if pad:
+                self._blobs.append(b"\0" * pad)
+                self._size += pad
+            # pygltflib.BufferView's field order (JsonDict); its length grows with the runs.
+            view = JsonDict(buffer=0, byteOffset=self._size, byteLength=0)
+            self.doc.bufferViews.append(view)
+            self._run = (len(self.doc.bufferViews) - 1, view, self._size)
+        index, view, _ = self._run
+        at = view["byteLength"]
+        # Kept as it is (the file is joined from buffer pieces): no copy; the caller's
+        # values must not change afterwards.
+        self._blobs.append(memoryview(v).cast("B"))  # len() in bytes, as the others
+        self._size += 4 * v.size
+        view["byteLength"] += 4 * v.size
+        self._run = (index, view, self._size)
+        return index, view, at
+
+    def add_accessor_in_run(self, values: NDArray[np.float32]) -> int:
+        """One accessor of :meth:`add_accessor_run` (``values`` (N ≥ 1, k), float32,
+        finite, kept, not copied): the same view, bytes and JSON, without the arrays of
+        counts and offsets that pay off for many (a baked channel that keeps every key
+        among channels that drop some is stored one at a time)."""
+        v = values
+        if (type(v) is not np.ndarray or v.dtype != np.float32 or v.ndim != 2
+                or v.shape[0] < 1 or v.shape[1] not in _TYPE or not v.flags.c_contiguous):
+            raise ExportError(f"accessor values must be C-contiguous float32 (N ≥ 1, k in "
+                              f"{sorted(_TYPE)}), got {getattr(v, 'dtype', type(v))} "
+                              f"{getattr(v, 'shape', '')}")
+        index, _, at = self._extend_run(v.reshape(-1))
+        self.doc.accessors.append(JsonRun(
+            f'{{"bufferView":{index},"byteOffset":{at},"componentType":5126,'
+            f'"normalized":false,"count":{v.shape[0]},"type":"{_TYPE[v.shape[1]]}"}}'))
+        return len(self.doc.accessors) - 1
 
     def add_png(self, png: bytes, name: str) -> int:
         """An image from PNG bytes (embedded in a .glb, a file beside a .gltf)."""

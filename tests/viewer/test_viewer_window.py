@@ -109,13 +109,18 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 40.0) -> None
         time.sleep(0.1)
 
 
-def _save_until(display: str, saved: Path, proc: subprocess.Popen, done, timeout=40.0):
+def _save_until(display: str, saved: Path, proc: subprocess.Popen, done, timeout=40.0,
+                again=None):
     """Press Ctrl+S until the saved TOML satisfies ``done``; return it parsed. Each save
-    replaces the file (a new inode), so every press is seen to have landed."""
+    replaces the file (a new inode), so every press is seen to have landed. ``again``:
+    an input to repeat before each save (idempotent, such as a click on one spot of a
+    slider), for inputs a busy viewer can miss."""
     import tomllib
 
     end = time.monotonic() + timeout
     while True:
+        if again is not None:
+            again()
         before = _stamp(saved)
         _xdo(display, "key", "ctrl+s")
         while _stamp(saved) == before:
@@ -154,12 +159,20 @@ def test_slider_and_key_by_synthetic_input_reach_the_saved_toml(display, tmp_pat
         x, y, w, h = rects["wind.gustiness"]
         assert 0 < y < SIZE[1] - h                      # on screen, so a person could use it
         _xdo(display, "windowfocus", "--sync", wid)
-        _xdo(display, "mousemove", "--window", wid, str(int(x + 0.75 * w)), str(int(y + h / 2)))
-        _xdo(display, "click", "1")
-        _xdo(display, "mousemove", "--window", wid, str(SIZE[0] - 20), str(SIZE[1] - 20))
+
+        def click() -> None:
+            # The same click on the same spot, repeated until a save shows it: this test
+            # failed once under heavy load with the slider unchanged (a lost click; the
+            # cause was not found), and a repeated click sets the same value.
+            _xdo(display, "mousemove", "--window", wid, str(int(x + 0.75 * w)),
+                 str(int(y + h / 2)))
+            _xdo(display, "click", "1")
+            _xdo(display, "mousemove", "--window", wid, str(SIZE[0] - 20), str(SIZE[1] - 20))
+
         # Each step is seen in a save (Ctrl+S, repeated until it shows), not after a sleep.
         _save_until(display, saved, proc,
-                    lambda d: d["wind"]["gustiness"] == pytest.approx(0.75, abs=0.06))
+                    lambda d: d["wind"]["gustiness"] == pytest.approx(0.75, abs=0.06),
+                    again=click)
         _xdo(display, "key", "Up", "Up")
         data = _save_until(display, saved, proc, lambda d: d["wind"]["speed"] == 8.0)
         _xdo(display, "key", "Escape")

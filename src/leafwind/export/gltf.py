@@ -213,18 +213,18 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
             v32 = _stored(v[None], is_rot)[0]
         # In the view of the accessor run it follows, as _emit_chunk stores it; a copy, as
         # the packer keeps it (not the whole chunk's values).
-        out = p.add_accessor_run(v32.reshape(-1).copy(), [v32.shape[0]], [v32.shape[1]])
+        out = p.add_accessor_in_run(v32.copy())
     else:
         v = v[keep]
         if is_rot:  # kept neighbours must stay continuous in sign
             v = quat_continuous(v)
         inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
         out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
-    # JsonDicts in pygltflib's field order, not pygltflib objects: one leaf has up to four
-    # of each, and building and walking the objects was a fifth of the bake.
-    anim.samplers.append(JsonDict(input=inp, interpolation="LINEAR", output=out))
-    anim.channels.append(JsonDict(sampler=len(anim.samplers) - 1,
-                                  target={"node": index, "path": path}))
+    # Their JSON text (the JsonDicts' in pygltflib's field order, as _emit_chunk writes
+    # it), not objects or dicts: one leaf has up to four of each, walked by json.dumps.
+    anim.samplers.append(f'{{"input":{inp},"interpolation":"LINEAR","output":{out}}}')
+    anim.channels.append(f'{{"sampler":{len(anim.samplers) - 1},"target":{{"node":{index},'
+                         f'"path":"{path}"}}}}')
 
 
 def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[JsonDict],
@@ -324,14 +324,39 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
     if all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
+    # Channel by channel in _emit's order; the channels that keep every key between two
+    # that drop some go in as one accessor run (the same view, bytes and JSON as one
+    # add_accessor_run per channel: a run extends the view of the run before it).
+    full: list[tuple[NDArray, int, str]] = []
+
+    def flush() -> None:
+        if not full:
+            return
+        first = p.add_accessor_run(np.concatenate([v.reshape(-1) for v, _, _ in full]),
+                                   [v.shape[0] for v, _, _ in full],
+                                   [v.shape[1] for v, _, _ in full])
+        s0 = len(anim.samplers)
+        anim.samplers += [f'{{"input":{inp},"interpolation":"LINEAR","output":{first + q}}}'
+                          for q in range(len(full))]
+        anim.channels += [f'{{"sampler":{s0 + q},"target":{{"node":{node},"path":"{path}"}}}}'
+                          for q, (_, node, path) in enumerate(full)]
+        full.clear()
+
     for j in range(len(stored[0])):
         for (first, path, values, (static, keep), is_rot), v32 in zip(
                 prepared, stored, strict=True):
             node = first + lo + j
-            if inp is None and not static[j] and keep[j] is None:
-                inp = p.add_accessor(t32, minmax=True, dedupe=True)
-            _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
-                  keep[j], is_rot, v32[j], inp)
+            if static[j]:
+                _emit(p, anim, t32, nodes[node], node, path, values[j], True, None, is_rot)
+            elif keep[j] is None:
+                if inp is None:   # nothing is pending before the first such channel
+                    inp = p.add_accessor(t32, minmax=True, dedupe=True)
+                full.append((v32[j], node, path))
+            else:
+                flush()
+                _emit(p, anim, t32, nodes[node], node, path, values[j], False, keep[j],
+                      is_rot, v32[j], inp)
+    flush()
     return inp
 
 
@@ -481,17 +506,16 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         lamina_text = f'{{"mesh":{m_lamina},"scale":[%s,%s,%s],"name":"leaf_%d_lamina"}}'
         petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
         for (lo, hi), (prepared, stored) in zip(bounds, tracks, strict=True):
-            # The chunk's lamina and petiole nodes: JsonDicts where a property is set on
-            # them (static, or channel by channel), else their JSON text.
-            every = all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared)
+            # The chunk's lamina and petiole nodes: JsonDicts where a static property is
+            # set on them, else their JSON text.
             for first, kinds, text, columns, obj in (
                     (nla, prepared[:2], lamina_text, (scale_text[lo:hi],) * 3,
                      lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
                                         name=f"leaf_{i}_lamina")),
                     (npe, prepared[2:], petiole_text, (),
                      lambda i: JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole"))):
-                as_dict = (np.any([static for *_, (static, _), _ in kinds], axis=0) if every
-                           else np.ones(hi - lo, dtype=bool))
+                # Only static properties are set on these nodes (_emit, either path).
+                as_dict = np.any([static for *_, (static, _), _ in kinds], axis=0)
                 part = json_entries(text, hi - lo, *columns, np.arange(lo, hi),
                                     run=not as_dict.any())
                 for j in np.flatnonzero(as_dict).tolist():
