@@ -32,6 +32,7 @@ import operator
 import os
 import re
 import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -282,7 +283,8 @@ class GltfPacker:
         self.doc.bufferViews = JsonList()
         self._blobs: list[bytes | memoryview] = []  # the buffer's pieces
         self._size = 0
-        self._images: list[tuple[int, bytes, str]] = []  # (image index, png, name)
+        # (image index, png or a function giving it, name)
+        self._images: list[tuple[int, Any, str]] = []
         self._dedupe: dict[tuple[bytes, int | None, bool], int] = {}
         # The view add_accessor_run extends: (index, view, where the buffer ended after it).
         self._run: tuple[int, JsonDict, int] | None = None
@@ -445,14 +447,23 @@ class GltfPacker:
             f'"normalized":false,"count":{v.shape[0]},"type":"{_TYPE[v.shape[1]]}"}}'))
         return len(self.doc.accessors) - 1
 
-    def add_png(self, png: bytes, name: str) -> int:
-        """An image from PNG bytes (embedded in a .glb, a file beside a .gltf)."""
-        if not png.startswith(b"\x89PNG\r\n\x1a\n"):
-            raise ExportError(f"image {name!r} is not PNG data")
+    def add_png(self, png: bytes | Callable[[], bytes], name: str) -> int:
+        """An image from PNG bytes (embedded in a .glb, a file beside a .gltf), or from a
+        function that returns them (``future.result``: an image still being painted),
+        called once when the bytes are laid out."""
+        if not callable(png):
+            png = _checked_png(png, name)
         self.doc.images.append(gl.Image(name=name, mimeType="image/png"))
         index = len(self.doc.images) - 1
-        self._images.append((index, bytes(png), name))
+        self._images.append((index, png, name))
         return index
+
+    def _image_bytes(self) -> list[tuple[int, bytes, str]]:
+        """The images with their bytes (a pending image's function called, once)."""
+        for k, (index, png, name) in enumerate(self._images):
+            if callable(png):
+                self._images[k] = (index, _checked_png(png(), name), name)
+        return self._images
 
     def add_mesh_primitive(self, positions: ArrayLike, normals: ArrayLike | None = None,
                            uvs: ArrayLike | None = None, indices: ArrayLike | None = None,
@@ -486,7 +497,7 @@ class GltfPacker:
         blobs = list(self._blobs)
         size = self._size
         files: dict[str, bytes] = {}
-        for index, png, name in self._images:
+        for index, png, name in self._image_bytes():
             img = doc.images[index]
             if embed:
                 blobs.append(b"\0" * _pad(size))
@@ -574,7 +585,13 @@ class GltfPacker:
         return {"nodes": len(self.doc.nodes), "meshes": len(self.doc.meshes),
                 "accessors": len(self.doc.accessors),
                 "channels": sum(len(a.channels) for a in self.doc.animations),
-                "bytes": self._size + sum(len(p) for _, p, _ in self._images)}
+                "bytes": self._size + sum(len(p) for _, p, _ in self._image_bytes())}
+
+
+def _checked_png(png: bytes, name: str) -> bytes:
+    if not bytes(png[:8]) == b"\x89PNG\r\n\x1a\n":
+        raise ExportError(f"image {name!r} is not PNG data")
+    return bytes(png)
 
 
 def side_name(base: str, data: bytes, suffix: str) -> str:

@@ -60,3 +60,17 @@ def test_bad_input_one_line_exit_1_nothing_written(tmp_path: Path, capsys, args,
     assert rc == 1
     assert err.count("\n") == 1 and err.startswith("leafwind: error:") and words in err
     assert sorted(tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf", ".usda", ".usdc", ".usdz", ".html"])
+def test_export_makes_the_missing_folders_of_every_format(tmp_path: Path, capsys,
+                                                          suffix: str) -> None:
+    """``-o new/deeper/scene.SUFFIX`` makes the folders, as every writer does (a .usdz
+    export used to fail: its packaging folder was made beside a folder not there yet)."""
+    if suffix.startswith(".usd"):
+        pytest.importorskip("pxr")
+    out = tmp_path / "new" / "deeper" / f"scene{suffix}"
+    assert main(["export", "-o", str(out), "--duration", "0.2", "--texture-size", "16"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    assert out.is_file() and out.stat().st_size > 0
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no temporary

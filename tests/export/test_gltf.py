@@ -480,6 +480,35 @@ def test_painted_texture_is_kept_per_scene_and_a_texture_file_read_again(tmp_pat
     assert pngs[0] != pngs[1]
 
 
+@pytest.mark.parametrize("suffix", [".glb", ".gltf", ".usdc", ".usdz"])
+def test_a_texture_that_fails_while_the_motion_is_baked_leaves_the_older_files(tmp_path,
+                                                                               suffix):
+    """The texture is painted beside the bake and its bytes taken when the file is laid
+    out: a texture file gone by then is the export's error (a LeafwindError naming it),
+    and the files of the export before are left as they were, no temporaries beside."""
+    from PIL import Image
+
+    from leafwind.errors import LeafwindError
+
+    if suffix.startswith(".usd"):
+        pytest.importorskip("pxr")
+    from leafwind.export.usd import save_usd
+
+    save = save_usd if suffix.startswith(".usd") else save_gltf
+    skin = tmp_path / "skin.png"
+    Image.new("RGBA", (8, 8), (200, 30, 30, 255)).save(skin)
+    sc = Scene(parse_scene_config({"leaf": {"texture": "skin.png"},
+                                   "layout": {"kind": "canopy", "count": 20}}),
+               base_dir=tmp_path)
+    out = tmp_path / "out"
+    save(out / f"s{suffix}", sc, duration=0.5, texture_resolution=16)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    skin.write_bytes(b"not a png any more")
+    with pytest.raises(LeafwindError, match=r"skin\.png"):
+        save(out / f"s{suffix}", sc, duration=0.5, texture_resolution=16)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
 def test_nearest_rigid_keeps_rotations_and_repairs_the_rest():
     """Rotations (to rounding) are kept as they are; a shear or a reflection becomes the
     nearest rotation (orthonormal, det 1), the translation kept."""

@@ -97,7 +97,7 @@ GLTF_SUFFIXES = (".glb", ".gltf")
 
 
 # --------------------------------------------------------------------------- document
-def _materials(p: GltfPacker, texture_png: bytes) -> tuple[int, int, int]:
+def _materials(p: GltfPacker, texture_png: bytes | Callable[[], bytes]) -> tuple[int, int, int]:
     doc = p.doc
     image = p.add_png(texture_png, "leaf")
     doc.samplers.append(gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR,
@@ -422,6 +422,12 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     reach_b, reach_l = _reach(scene, times, scale)
     rot_tol_b = None if tolerance is None else tolerance / np.maximum(1.0, reach_b)
     rot_tol_l = None if tolerance is None else tolerance / np.maximum(1.0, reach_l)
+    # The leaf texture painted beside the bake (a scene's first export: ~0.1 s at 512 px,
+    # numpy and zlib, much of it without the GIL), its bytes taken when the file is laid
+    # out; a later export of the scene finds it painted.
+    painter = ThreadPoolExecutor(1, thread_name_prefix="leafwind-texture")
+    texture = painter.submit(_leaf_texture_png, scene, res)
+    painter.shutdown(wait=False)
     bw = branch_world(rig, times)  # once, for the branches and every chunk of leaves
     # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
     nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
@@ -464,7 +470,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
 
         p = GltfPacker(generator=f"leafwind {__version__}")
         doc = p.doc
-        mats = _materials(p, _leaf_texture_png(scene, res))
+        mats = _materials(p, texture.result)
         m_lamina, m_petiole, m_branch = _meshes(p, scene, mats)
 
         children: list[list[int]] = [[nbm + b] for b in range(n_b)]

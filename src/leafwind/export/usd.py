@@ -375,8 +375,10 @@ def _mesh(stage: Any, path: str, mesh: Any, *, st: bool, double_sided: bool) -> 
     return m
 
 
-def _materials(stage: Any, texture: str) -> dict[str, Any]:
-    """``leaf`` (textured, alpha cut-out), ``petiole`` and ``bark`` UsdPreviewSurfaces."""
+def _materials(stage: Any, texture: str | None) -> dict[str, Any]:
+    """``leaf`` (textured, alpha cut-out), ``petiole`` and ``bark`` UsdPreviewSurfaces;
+    ``texture`` None: the texture's ``file`` input made but not set (:func:`build_stage`
+    sets it once the texture is painted)."""
     from pxr import Gf, Sdf, UsdShade
 
     looks = "/leafwind/Looks"
@@ -401,7 +403,9 @@ def _materials(stage: Any, texture: str) -> dict[str, Any]:
             reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
             tex = UsdShade.Shader.Define(stage, f"{looks}/{name}/texture")
             tex.CreateIdAttr("UsdUVTexture")
-            tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
+            file_in = tex.CreateInput("file", Sdf.ValueTypeNames.Asset)
+            if texture is not None:
+                file_in.Set(Sdf.AssetPath(texture))
             tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
                 reader.ConnectableAPI(), "result")
             for wrap in ("wrapS", "wrapT"):
@@ -424,15 +428,17 @@ def _bind(prim: Any, mat: Any) -> None:
     UsdShade.MaterialBindingAPI.Apply(prim).Bind(mat)
 
 
-def build_stage(scene: Any, *, texture: str, duration: float | None = None,
+def build_stage(scene: Any, *, texture: str | Callable[[], str],
+                duration: float | None = None,
                 fps: float | None = None, tolerance: float | None = None,
                 loop: bool | None = None,
                 velocities: bool = True, branches: str = "instanced",
                 progress: Callable[[int, int], None] | None = None,
                 layer: Any = None) -> Any:
     """The USD stage of ``scene`` (``Usd.Stage``), its texture at ``texture`` (an asset
-    path, relative to the file the stage is saved as), built on ``layer`` (an empty
-    ``Sdf.Layer``; default a new one in memory). Options as :func:`save_usd`."""
+    path, relative to the file the stage is saved as, or a function that returns it,
+    called once the motion is sampled: a texture painted meanwhile), built on ``layer``
+    (an empty ``Sdf.Layer``; default a new one in memory). Options as :func:`save_usd`."""
     _, Sdf, Usd, UsdGeom, _, _, Vt = _pxr()
     from leafwind.geometry import leaf_meshes, petiole_mesh
     duration, fps, tolerance = check_options(scene, duration, fps, tolerance, loop, progress)
@@ -461,7 +467,7 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
     if tolerance is not None:
         info["tolerance"] = tolerance
     stage.GetRootLayer().customLayerData = {"leafwind": info}
-    mats = _materials(stage, texture)
+    mats = _materials(stage, None if callable(texture) else texture)
 
     scale = np.asarray(scene.leaf_scale, dtype=np.float64)
     reach_b, reach_l = _reach(scene, times, scale)
@@ -498,6 +504,11 @@ def build_stage(scene: Any, *, texture: str, duration: float | None = None,
                                         tolerance=tolerance, rot_tol=rot_tol)
     if leaf_writer is not None or branch_writer is not None:
         _sample_instancers(scene, times, loop, leaf_writer, branch_writer, progress)
+    if callable(texture):
+        from pxr import UsdShade
+
+        UsdShade.Shader.Get(stage, "/leafwind/Looks/leaf/texture").GetInput("file").Set(
+            Sdf.AssetPath(texture()))
     return stage
 
 
@@ -882,34 +893,48 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
     check_estimate(export_estimate(scene, duration=duration, fps=fps, texture_resolution=res,
                                    fmt="usd"),
                    memory_budget(max_memory), max_leaf_frames=max_leaf_frames)
-    png = _leaf_texture_png(scene, res)
+    # The leaf texture painted beside the bake (a scene's first export: ~0.1 s at 512 px),
+    # its file and name (a hash of its bytes) settled once the motion is sampled.
+    painter = ThreadPoolExecutor(1, thread_name_prefix="leafwind-texture")
+    painted = painter.submit(_leaf_texture_png, scene, res)
+    painter.shutdown(wait=False)
     suffix = target.suffix.lower()
-    # Named after the whole file name: a .gltf or another USD file of the same stem in the
-    # folder keeps its own texture when this one replaces an older version of its own.
-    side = side_name(f"{target.name}.leaf", png, ".png")
-    options = {"texture": f"./{side}", "duration": duration, "fps": fps,
+    sides: list[str] = []
+
+    def texture(folder: Path, add: Callable[[Path], Path] | None = None) -> Callable[[], str]:
+        """The stage's texture path, the PNG written beside it (``add``: the FileSet's
+        temporary for the side file) when first asked."""
+        def path() -> str:
+            png = painted.result()
+            # Named after the whole file name: a .gltf or another USD file of the same stem
+            # in the folder keeps its own texture when this one replaces an older one.
+            sides.append(side_name(f"{target.name}.leaf", png, ".png"))
+            (folder / sides[0] if add is None else add(folder / sides[0])).write_bytes(png)
+            return f"./{sides[0]}"
+        return path
+
+    options = {"duration": duration, "fps": fps,
                "tolerance": tolerance, "loop": loop, "velocities": velocities,
                "branches": branches, "progress": progress}
     if suffix == ".usdz":
-        work = temp_folder(target, target.parent)
-        try:
-            inner = work / f"{target.stem}.usdc"
-            (work / side).write_bytes(png)
-            _write_stage(inner, "usdc", scene, options)
-            with FileSet() as fs:
-                tmp = fs.add(target, suffix=suffix)
+        # The set first: it makes the missing folders (and removes them on failure), then
+        # the stage and its texture in a folder of their own beside, packaged.
+        with FileSet() as fs:
+            tmp = fs.add(target, suffix=suffix)
+            work = temp_folder(target, target.parent)
+            try:
+                inner = work / f"{target.stem}.usdc"
+                _write_stage(inner, "usdc", scene, {**options, "texture": texture(work)})
                 if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(inner)), str(tmp)):
                     raise ExportError(f"cannot write {str(target)!r}: usdz packaging failed")
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
         return [target]
-    side_path = target.with_name(side)
-    with FileSet(finish=lambda: remove_old_sides(target.parent, [side])) as fs:
+    with FileSet(finish=lambda: remove_old_sides(target.parent, sides)) as fs:
         tmp = fs.add(target, suffix=suffix)
-        tmp_png = fs.add(side_path)
-        tmp_png.write_bytes(png)
-        _write_stage(tmp, "usda" if suffix == ".usda" else "usdc", scene, options)
-    return [side_path, target]
+        _write_stage(tmp, "usda" if suffix == ".usda" else "usdc", scene,
+                     {**options, "texture": texture(target.parent, fs.add)})
+    return [target.with_name(sides[0]), target]
 
 
 def _write_stage(path: Path, fmt: str, scene: Any, options: dict[str, Any]) -> None:
