@@ -373,8 +373,8 @@ class GltfPacker:
         counts, widths : array_like of int, (A,)
             Each accessor's elements (≥ 1) and components (1, 2, 3, 4, 9 or 16).
         period : int, optional
-            The counts are all equal and the widths repeat every ``period`` accessors:
-            their JSON is filled from one template per period (the same text, faster).
+            The counts and the widths repeat every ``period`` accessors: their JSON is
+            filled from one template per period (the same text, faster).
         """
         v = np.ascontiguousarray(values)
         n = np.asarray(counts, dtype=np.int64)
@@ -395,9 +395,12 @@ class GltfPacker:
         # The JSON of add_accessor's JsonDicts (pygltflib's field order), at their offsets.
         entry = (f'{{"bufferView":{index},"byteOffset":%d,"componentType":5126,'
                  '"normalized":false,"count":%d,"type":"%s"}')
-        if (period is not None and n.size % period == 0 and (n == n[0]).all()
+        if (period is not None and n.size % period == 0
+                and (n.reshape(-1, period) == n[:period]).all()
                 and (k.reshape(-1, period) == k[:period]).all()):
-            block = ",".join(entry % (-1, n[0], _TYPE[w]) for w in k[:period].tolist())
+            block = ",".join(entry % (-1, c, _TYPE[w])
+                             for c, w in zip(n[:period].tolist(), k[:period].tolist(),
+                                             strict=True))
             block = block.replace('"byteOffset":-1', '"byteOffset":%d')
             run = json_entries(block, n.size // period, *offsets.reshape(-1, period).T,
                                run=True)

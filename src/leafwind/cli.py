@@ -506,6 +506,10 @@ def export_cmd(
         "--loop/--no-loop", help="Last key = first key (default: when the motion loops).")
     ] = None,
     texture_size: Annotated[int, typer.Option(help="Leaf texture pixels (longer side).")] = 512,
+    bend: Annotated[bool, typer.Option(
+        "--bend", help="glTF only: carry the blades' bend and curl as morph targets with "
+                       "animated weights (5-9 per leaf and key; within 1 % of the blade's "
+                       "length).")] = False,
     usd_branches: Annotated[UsdBranches | None, typer.Option(
         help="USD only: branches as one point instancer (instanced, the default) or as "
              "nested animated Xforms to edit one by one (xforms, slower).")] = None,
@@ -524,7 +528,7 @@ def export_cmd(
     for line in run_export(scene_file=scene_file, output=output, duration=duration, fps=fps,
                            seed=seed, tolerance=tolerance, loop=loop,
                            texture_size=texture_size, max_memory=max_memory,
-                           max_leaf_frames=max_leaf_frames, fmt=fmt,
+                           max_leaf_frames=max_leaf_frames, fmt=fmt, bend=bend,
                            branches=None if usd_branches is None else str(usd_branches)):
         typer.echo(line)
 

@@ -119,6 +119,18 @@ class GltfFile:
                         self.accessor(s.output)))
         return out
 
+    def weights(self, node: int, times) -> np.ndarray | None:
+        """The morph weights of ``node`` at ``times``, (T, K), linearly interpolated
+        between keys as glTF's LINEAR weights are; None without a weights channel."""
+        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        for n, path, kt, kv in self.channels():
+            if n == node and path == "weights":
+                kt = kt.astype(np.float64)
+                kv = kv.astype(np.float64).reshape(kt.size, -1)
+                return np.stack([np.interp(times, kt, kv[:, j]) for j in range(kv.shape[1])],
+                                axis=-1)
+        return None
+
     def world(self, times) -> np.ndarray:
         """World transforms of every node at ``times``: (nodes, T, 4, 4)."""
         times = np.atleast_1d(np.asarray(times, dtype=np.float64))
@@ -129,6 +141,8 @@ class GltfFile:
                         "rotation": np.tile(n.rotation or [0, 0, 0, 1], (times.size, 1)),
                         "scale": np.tile(n.scale or [1, 1, 1], (times.size, 1))})
         for node, path, kt, kv in self.channels():
+            if path == "weights":   # morph weights move vertices, not the node
+                continue
             kt = kt.astype(np.float64)
             kv = kv.astype(np.float64)
             vals = []

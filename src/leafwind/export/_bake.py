@@ -333,9 +333,11 @@ def leaf_tracks(scene: Any, times: NDArray[np.float64], lo: int = 0,
 
 
 def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
-                 loop: bool, *, jit: bool | None = None) -> dict[str, NDArray]:
+                 loop: bool, *, jit: bool | None = None,
+                 bend: bool = False) -> dict[str, NDArray]:
     """The animated tracks of leaves ``lo:hi``: ``lamina_t``, ``lamina_r``, ``petiole_r``,
-    ``petiole_s``, each (n, T, k).
+    ``petiole_s``, each (n, T, k); with ``bend`` (the rig has flutter) also ``bend``
+    (n, T, 2), the blade's (bend, curl) (:attr:`Poses.bend`).
 
     Compiled (the default with numba): one pass per leaf-key from the drives to the
     tracks (:meth:`~leafwind.motion.engine.WorldPoseEngine.lamina_tracks_into`: eqs.
@@ -354,18 +356,25 @@ def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         n, nt = hi - lo, times.size
         tracks = {"lamina_t": np.empty((n, nt, 3)), "lamina_r": np.empty((n, nt, 4)),
                   "petiole_r": np.empty((n, nt, 4)), "petiole_s": np.empty((n, nt, 3))}
+        if bend:
+            tracks["bend"] = np.zeros((n, nt, 2))
         scale = np.ascontiguousarray(scene.leaf_scale, dtype=np.float64)
         scene.rig._engine().lamina_tracks_into(
             np.ascontiguousarray(times, dtype=np.float64), lo, hi, scale,
             float(scene.leaf_spec.petiole_length), tracks["lamina_t"], tracks["lamina_r"],
-            tracks["petiole_r"], tracks["petiole_s"])
+            tracks["petiole_r"], tracks["petiole_s"], tracks.get("bend"))
     else:
         local, pet, pet_s = leaf_tracks(scene, times, lo, hi, jit=jit)
         tracks = {"lamina_t": local[..., :3, 3].copy(), "lamina_r": _quats(local),
                   "petiole_r": _quats(pet), "petiole_s": pet_s}
         del local, pet
+        if bend:
+            fl = scene.rig.flutter
+            tracks["bend"] = (np.zeros((hi - lo, times.size, 2)) if fl is None
+                              else np.array(fl.evaluate(times)[1][lo:hi]))
     if loop:
-        _close_loop((tracks["lamina_t"], tracks["petiole_s"]),
+        _close_loop((tracks["lamina_t"], tracks["petiole_s"],
+                     *([tracks["bend"]] if bend else [])),
                     (tracks["lamina_r"], tracks["petiole_r"]))
     return tracks
 

@@ -40,7 +40,7 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
                fps: float | None, seed: int | None, tolerance: float | None,
                loop: bool | None, texture_size: int, max_memory: str | None = None,
                max_leaf_frames: str | int | None = None, fmt: str | None = None,
-               branches: str | None = None) -> list[str]:
+               branches: str | None = None, bend: bool = False) -> list[str]:
     """Export and return the lines to print; raises LeafwindError on bad input.
 
     Past the memory or work budget (``--max-memory``, ``--max-leaf-frames``), or a .glb
@@ -54,7 +54,15 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
     from leafwind.scene import load_scene
 
     usd = Path(output).suffix.lower() in USD_SUFFIXES
-    extra: dict[str, str] = {}
+    web = fmt is not None or Path(output).suffix.lower() in (".html", ".htm")
+    extra: dict[str, Any] = {}
+    if bend:
+        if usd or web:
+            raise ExportError(param="bend", value=True,
+                              allowed="left out for a USD or web output (a USD point "
+                                      "instancer cannot deform its instances; the web page "
+                                      "bends the blades itself)")
+        extra["bend"] = True
     if branches is not None:
         if not usd:
             raise ExportError(param="branches", value=branches,
@@ -63,7 +71,7 @@ def run_export(*, scene_file: Path | None, output: Path, duration: float | None,
         from leafwind.export.usd import check_branch_layout
 
         extra["branches"] = check_branch_layout(branches)
-    if fmt is not None or Path(output).suffix.lower() in (".html", ".htm"):
+    if web:
         if tolerance is not None:
             raise ExportError(param="tolerance", value=tolerance,
                               allowed="unset for a web page (it bakes no keys: the wind is "

@@ -64,7 +64,14 @@ from numpy.typing import NDArray
 
 from leafwind import __version__
 from leafwind._budget import MAX_LEAF_FRAMES, check_estimate, memory_budget
-from leafwind._gltf import GltfPacker, JsonDict, JsonList, json_entries, remove_old_sides
+from leafwind._gltf import (
+    ARRAY_BUFFER,
+    GltfPacker,
+    JsonDict,
+    JsonList,
+    json_entries,
+    remove_old_sides,
+)
 from leafwind._io import check_writable, write_bytes_atomic, write_files_atomic
 from leafwind._validate import check_int
 from leafwind.errors import ExportError
@@ -119,10 +126,11 @@ def _materials(p: GltfPacker, texture_png: bytes | Callable[[], bytes]) -> tuple
             mat("bark", [0.23, 0.17, 0.11, 1.0], 0.95, False))
 
 
-def _meshes(p: GltfPacker, scene: Any,
-            mats: tuple[int, int, int]) -> tuple[int, int, NDArray[np.intp]]:
+def _meshes(p: GltfPacker, scene: Any, mats: tuple[int, int, int],
+            targets: Any = None) -> tuple[int, int, NDArray[np.intp]]:
     """Mesh indices: the lamina, the petiole, and each branch's bark tube (one mesh per
-    taper of :func:`bark_tapers`; one named ``branch`` where all share it)."""
+    taper of :func:`bark_tapers`; one named ``branch`` where all share it). ``targets``:
+    the lamina's bend morph targets (:class:`leafwind.export._morph.BendTargets`)."""
     from leafwind.geometry import leaf_meshes, petiole_mesh
 
     parts = leaf_meshes(scene.leaf_spec, sides="upper")
@@ -136,9 +144,38 @@ def _meshes(p: GltfPacker, scene: Any,
         uvs = mesh.uvs if m == mats[0] else None  # only the lamina is textured
         prim = p.add_mesh_primitive(mesh.positions, mesh.normals, uvs, mesh.indices,
                                     material=m)
-        p.doc.meshes.append(gl.Mesh(name=name, primitives=[prim]))
+        extra: dict[str, Any] = {}
+        if targets is not None and name == "leaf_lamina":
+            prim.targets = [gl.Attributes(
+                POSITION=p.add_accessor(np.asarray(dp, dtype=np.float32), minmax=True,
+                                        target=ARRAY_BUFFER),
+                NORMAL=p.add_accessor(np.asarray(dn, dtype=np.float32), target=ARRAY_BUFFER))
+                for dp, dn in zip(targets.positions, targets.normals, strict=True)]
+            extra = {"weights": [0.0] * len(targets.powers),
+                     "extras": {"targetNames": targets.names,
+                                "leafwind": {"bend": "weights = bend^i * curl^j",
+                                             "powers": [list(q) for q in targets.powers],
+                                             "max_error_m": targets.error}}}
+        p.doc.meshes.append(gl.Mesh(name=name, primitives=[prim], **extra))
         out.append(len(p.doc.meshes) - 1)
     return out[0], out[1], np.asarray(out[2:], dtype=np.intp)[which]
+
+
+def _bend_targets(scene: Any) -> Any:
+    """The lamina's bend morph targets for ``scene`` (its leaves' range of bend and
+    curl), or None where its leaves do not bend (no flutter, or bend = 0)."""
+    from leafwind.export._morph import bend_targets
+    from leafwind.geometry import leaf_meshes
+
+    fl = scene.rig.flutter
+    if fl is None:
+        return None
+    b_max, c_max = float(np.max(fl.bend, initial=0.0)), float(np.max(fl.curl, initial=0.0))
+    if b_max == 0.0 and c_max == 0.0:
+        return None
+    mesh = leaf_meshes(scene.leaf_spec, sides="upper")["lamina"]
+    return bend_targets(mesh.positions, mesh.normals, scene.leaf_spec.lamina_frame, b_max,
+                        c_max)
 
 
 def _f32(a: NDArray) -> NDArray[np.float32]:
@@ -183,7 +220,7 @@ _is_none = partial(operator.is_, None)
 
 #: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes).
 _NODE_KEYS = ("mesh", "skin", "rotation", "translation", "scale", "children", "matrix",
-              "camera", "name")
+              "camera", "weights", "name")
 
 
 def _set_static(node: JsonDict, path: str, value: list[float]) -> None:
@@ -211,6 +248,8 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
             inp = p.add_accessor(t32, minmax=True, dedupe=True)
         if v32 is None:
             v32 = _stored(v[None], is_rot)[0]
+        if path == "weights":   # a SCALAR accessor of keys × targets
+            v32 = v32.reshape(-1, 1)
         # In the view of the accessor run it follows, as _emit_chunk stores it; a copy, as
         # the packer keeps it (not the whole chunk's values).
         out = p.add_accessor_in_run(v32.copy())
@@ -219,7 +258,8 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
         if is_rot:  # kept neighbours must stay continuous in sign
             v = quat_continuous(v)
         inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
-        out = p.add_accessor(_unit32(v) if is_rot else _f32(v))
+        out = p.add_accessor(_unit32(v) if is_rot else _f32(v).reshape(
+            -1, 1 if path == "weights" else v.shape[-1]))
     # Their JSON text (the JsonDicts' in pygltflib's field order, as _emit_chunk writes
     # it), not objects or dicts: one leaf has up to four of each, walked by json.dumps.
     anim.samplers.append(f'{{"input":{inp},"interpolation":"LINEAR","output":{out}}}')
@@ -247,10 +287,15 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     if inp is None:
         inp = p.add_accessor(t32, minmax=True, dedupe=True)
     n_l, n_t = moving.shape[0], t32.size
-    widths = np.array([v.shape[2] for v in stored])
+    # Per kind: elements and components of an accessor (weights: a SCALAR of keys ×
+    # targets), and the values per key (what the buffer holds, leaf by leaf).
+    per_key = np.array([v.shape[2] for v in stored])
+    weights = np.array([path == "weights" for _, path, *_ in prepared])
+    counts = np.where(weights, n_t * per_key, n_t)
+    widths = np.where(weights, 1, per_key)
     # The moving channels' values leaf by leaf, kind by kind: _emit's order in the buffer.
     flat = np.concatenate([v.reshape(n_l, -1) for v in stored], axis=1)
-    data = flat.reshape(-1) if moving.all() else flat[np.repeat(moving, n_t * widths, axis=1)]
+    data = flat.reshape(-1) if moving.all() else flat[np.repeat(moving, n_t * per_key, axis=1)]
     leaf, kind = np.nonzero(moving)  # row-major: the same order
     firsts = np.array([f for f, *_ in prepared])
     paths = [path for _, path, *_ in prepared]
@@ -260,7 +305,7 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
     if moving.all():
         # Every leaf has every kind: one template per leaf, its paths written in.
         k = len(prepared)
-        first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind], period=k)
+        first = p.add_accessor_run(data, counts[kind], widths[kind], period=k)
         out = np.arange(first, first + leaf.size).reshape(n_l, k).T
         anim.samplers += _runs(",".join([sampler] * k), n_l, leaf.size, *out)
         cols = [c for j in range(k) for c in (np.arange(s0 + j, s0 + leaf.size, k),
@@ -268,7 +313,7 @@ def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Jso
         anim.channels += _runs(",".join(channel.replace('"%s"', f'"{path}"')
                                         for path in paths), n_l, leaf.size, *cols)
         return inp
-    first = p.add_accessor_run(data, np.full(leaf.size, n_t), widths[kind])
+    first = p.add_accessor_run(data, counts[kind], widths[kind])
     # The JSON text of _emit's JsonDicts, filled from the index columns at once.
     anim.samplers += json_entries(sampler, leaf.size, np.arange(first, first + leaf.size),
                                   run=True)
@@ -351,7 +396,8 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
             elif keep[j] is None:
                 if inp is None:   # nothing is pending before the first such channel
                     inp = p.add_accessor(t32, minmax=True, dedupe=True)
-                full.append((v32[j], node, path))
+                full.append((v32[j].reshape(-1, 1) if path == "weights" else v32[j], node,
+                             path))
             else:
                 flush()
                 _emit(p, anim, t32, nodes[node], node, path, values[j], False, keep[j],
@@ -362,7 +408,7 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
 
 def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None = None,
                  tolerance: float | None = None, loop: bool | None = None,
-                 texture_resolution: int = 512,
+                 texture_resolution: int = 512, bend: bool = False,
                  leaves_per_chunk: int | None = None,
                  progress: Callable[[int, int], None] | None = None,
                  max_memory: int | str | None = None,
@@ -383,6 +429,11 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         Force (True) or forbid (False) last key = first key; None: when the motion loops.
     texture_resolution : int
         Pixels along the leaf texture's longer side (16-8192).
+    bend : bool
+        Carry the blade's bend and curl (:func:`leafwind.motion.bend_lamina`) as morph
+        targets of the lamina mesh with animated weights per lamina node
+        (:mod:`leafwind.export._morph`: a polynomial fit, within 1 % of the lamina's
+        length); nothing is added where the scene's leaves do not bend.
     leaves_per_chunk : int, optional
         Leaves baked at once; default about 32768 leaf-keys' worth.
     progress : callable, optional
@@ -406,6 +457,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     """
     duration, fps, tolerance = check_options(scene, duration, fps, tolerance, loop, progress)
     res = check_int("texture_resolution", texture_resolution, lo=16, hi=8192, error=ExportError)
+    if not isinstance(bend, bool):
+        raise ExportError(param="bend", value=bend, allowed="True or False")
     times, t32 = key_times(duration, fps)
     check_estimate(export_estimate(scene, duration=duration, fps=fps, texture_resolution=res),
                    memory_budget(max_memory), max_leaf_frames=max_leaf_frames)
@@ -428,6 +481,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     painter = ThreadPoolExecutor(1, thread_name_prefix="leafwind-texture")
     texture = painter.submit(_leaf_texture_png, scene, res)
     painter.shutdown(wait=False)
+    targets = _bend_targets(scene) if bend else None
     bw = branch_world(rig, times)  # once, for the branches and every chunk of leaves
     # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
     nb, nbm, nlf, nla, npe = 0, n_b, 2 * n_b, 2 * n_b + n_l, 2 * n_b + 2 * n_l
@@ -450,11 +504,13 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     def leaf_chunk(lo: int, hi: int) -> tuple[list[tuple], list[NDArray[np.float32]]]:
         """The tracks of leaves lo:hi, prepared and as stored: compiled kernels and numpy,
         most of it without the GIL, so it runs in a worker while the JSON is written."""
-        tr = _bake_leaves(scene, times, lo, hi, loop)
+        tr = _bake_leaves(scene, times, lo, hi, loop, bend=targets is not None)
         rtol = None if rot_tol_l is None else rot_tol_l[lo:hi]
-        return prepared_tracks([(nla, "translation", tr["lamina_t"], tolerance, False),
-                                (nla, "rotation", tr["lamina_r"], rtol, True),
-                                (npe, "rotation", tr["petiole_r"], rtol, True),
+        kinds = [(nla, "translation", tr["lamina_t"], tolerance, False),
+                 (nla, "rotation", tr["lamina_r"], rtol, True)]
+        if targets is not None:   # every key kept: the weights are not metres
+            kinds.append((nla, "weights", targets.weights(tr["bend"]), None, False))
+        return prepared_tracks([*kinds, (npe, "rotation", tr["petiole_r"], rtol, True),
                                 (npe, "scale", tr["petiole_s"], rtol, False)])
 
     bounds = [(lo, min(n_l, lo + chunk)) for lo in range(0, n_l, chunk)]
@@ -471,7 +527,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         p = GltfPacker(generator=f"leafwind {__version__}")
         doc = p.doc
         mats = _materials(p, texture.result)
-        m_lamina, m_petiole, m_branch = _meshes(p, scene, mats)
+        m_lamina, m_petiole, m_branch = _meshes(p, scene, mats, targets)
 
         children: list[list[int]] = [[nbm + b] for b in range(n_b)]
         for b, par in enumerate(rig.branches.parent):
@@ -511,14 +567,15 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
         scale_text = list(map(repr, scale.tolist()))
         lamina_text = f'{{"mesh":{m_lamina},"scale":[%s,%s,%s],"name":"leaf_%d_lamina"}}'
         petiole_text = f'{{"mesh":{m_petiole},"name":"leaf_%d_petiole"}}'
+        n_lam = 2 if targets is None else 3   # the laminae's channel kinds, then petioles'
         for (lo, hi), (prepared, stored) in zip(bounds, tracks, strict=True):
             # The chunk's lamina and petiole nodes: JsonDicts where a static property is
             # set on them, else their JSON text.
             for first, kinds, text, columns, obj in (
-                    (nla, prepared[:2], lamina_text, (scale_text[lo:hi],) * 3,
+                    (nla, prepared[:n_lam], lamina_text, (scale_text[lo:hi],) * 3,
                      lambda i: JsonDict(mesh=m_lamina, scale=[float(scale[i])] * 3,
                                         name=f"leaf_{i}_lamina")),
-                    (npe, prepared[2:], petiole_text, (),
+                    (npe, prepared[n_lam:], petiole_text, (),
                      lambda i: JsonDict(mesh=m_petiole, name=f"leaf_{i}_petiole"))):
                 # Only static properties are set on these nodes (_emit, either path).
                 as_dict = np.any([static for *_, (static, _), _ in kinds], axis=0)

@@ -581,7 +581,8 @@ def _petiole(m00, m02, m03, m10, m12, m13, m20, m22, m23, sc,
 
 
 def _lamina_tracks(lo, hi, times, drv, common, amp, fl_on, fdrv, famp, fpiv, lag, step,
-                   io, scale, pl, lam_t, lam_r, pet_r, pet_s):  # pragma: no cover - numba
+                   io, scale, pl, lam_t, lam_r, pet_r, pet_s, has_bd,
+                   bd_out):  # pragma: no cover - numba
     """The glTF leaf tracks of leaves ``lo:hi`` straight from the motion, rows ``i - io``
     of ``lam_t`` (n, T, 3), ``lam_r`` (n, T, 4), ``pet_r`` (n, T, 4), ``pet_s`` (n, T, 3):
     what :func:`_leaves` (``full``, ``local``) then :func:`_leaf_tracks` on ``local`` for
@@ -590,7 +591,8 @@ def _lamina_tracks(lo, hi, times, drv, common, amp, fl_on, fdrv, famp, fpiv, lag
     bits), in one pass with no (n, T, 4, 4) array: the blocks and helpers of
     :func:`_leaves`, then per leaf-frame ``local`` (:func:`_local_rot`), the petiole of
     ``local`` (:func:`_petiole`), the lamina ``local · F`` and the quaternions, each
-    track's signs continuous. ``scale`` (L,): the leaves' sizes."""
+    track's signs continuous. ``scale`` (L,): the leaves' sizes. With flutter on and
+    ``has_bd``, also the blade's (bend, curl) into ``bd_out`` (n, T, 2), rows as above."""
     nt = times.size
     blk = _BLK
     nbuf = np.zeros(3 * blk)
@@ -611,13 +613,17 @@ def _lamina_tracks(lo, hi, times, drv, common, amp, fl_on, fdrv, famp, fpiv, lag
         _drive_block(drv, common, times, i0, f0, m, nbuf, blk)
         _angles_block(amp, nt, i0, f0, m, nbuf, ang, dsp, blk)
         if fl_on:
-            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, 3, fbd, blk, False)
+            _flutter_block(fdrv, famp, lag, step, times, i0, f0, m, ang, 3, fbd, blk,
+                           has_bd)
         _sincos_block(ang, sn, cs, nang)
         i = i0
         f = f0
         for jj in range(m):
             row = i - io
             sc = scale[i]
+            if fl_on and has_bd:
+                bd_out[row, f, 0] = fbd[jj]
+                bd_out[row, f, 1] = fbd[blk + jj]
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = _local_rot(
                 sn[jj], cs[jj], sn[blk + jj], cs[blk + jj], sn[2 * blk + jj],
                 cs[2 * blk + jj])

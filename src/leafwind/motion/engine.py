@@ -549,19 +549,22 @@ class WorldPoseEngine:
 
     def lamina_tracks_into(self, t: NDArray, lo: int, hi: int, scale: NDArray, pl: float,
                            lam_t: NDArray, lam_r: NDArray, pet_r: NDArray,
-                           pet_s: NDArray) -> None:
+                           pet_s: NDArray, bend: NDArray | None = None) -> None:
         """The exporters' leaf tracks of leaves ``lo:hi`` at ``t`` (T,), compiled, into
         float64 C-contiguous ``lam_t`` (n, T, 3), ``lam_r`` (n, T, 4), ``pet_r`` (n, T, 4)
         and ``pet_s`` (n, T, 3): the lamina ``local · F`` (flutter on, else ``local``) as
         translation and quaternion, the straight petiole of ``local`` (length ``pl``,
         leaf sizes ``scale`` (L,)) as quaternion and scale, signs continuous along each
         track; bit for bit what ``poses_into``'s ``local``, ``_apply_flutter`` and the
-        ``leaf_tracks`` kernel give, in one pass. Internal: the caller checks the arrays
-        (``export._bake._bake_leaves``); leaves split over the worker threads as in
-        :meth:`poses_into`."""
+        ``leaf_tracks`` kernel give, in one pass; ``bend`` (n, T, 2), if given and flutter
+        is on: the blade's (bend, curl), :attr:`Poses.bend`'s. Internal: the caller checks
+        the arrays (``export._bake._bake_leaves``); leaves split over the worker threads as
+        in :meth:`poses_into`."""
         drv = self._leaf_drv
+        has_bd = bend is not None and self.flutter is not None
         args = (t, drv.args, drv.common(t), self._amp, *self._fl, int(lo), scale, float(pl),
-                lam_t, lam_r, pet_r, pet_s)
+                lam_t, lam_r, pet_r, pet_s, has_bd,
+                bend if has_bd else np.zeros((1, 1, 2)))
         self._split_leaves(self._kernels["lamina_tracks"], lo, hi, t.size,  # type: ignore[index]
                            args)
 
