@@ -82,6 +82,8 @@ EXPORT_BYTES_PER_LEAF_KEY = 112
 #: ``export``: file bytes per leaf and key (lamina and petiole keys, 56, and a share of
 #: the branches' keys).
 EXPORT_FILE_BYTES_PER_LEAF_KEY = 64
+#: ``export --bend``: the morph weights per leaf and key (at most 9 float32, degree 3).
+EXPORT_BEND_BYTES_PER_LEAF_KEY = 36
 #: ``export`` to USD: per leaf and key, USD's time samples held until the file is written
 #: (137 bytes in the file) and the export's working set; the measured peak resident
 #: memory is at most 416 (bench_usd, docs/usd.md).
@@ -140,7 +142,8 @@ TEXTURE_FILE_BYTES_PER_PIXEL = 16
 LIMITS = ("MEMORY_FRACTION", "MAX_LEAF_FRAMES", "GLB_MAX_BYTES", "RIG_BYTES_PER_LEAF",
           "POSES_BYTES_PER_LEAF_FRAME", "POSES_BYTES_PER_LEAF", "POSES_BLOCK_BYTES",
           "EXPORT_BYTES_PER_LEAF", "EXPORT_BYTES_PER_LEAF_KEY",
-          "EXPORT_FILE_BYTES_PER_LEAF_KEY", "USD_BYTES_PER_LEAF_KEY", "USD_BYTES_PER_LEAF",
+          "EXPORT_FILE_BYTES_PER_LEAF_KEY", "EXPORT_BEND_BYTES_PER_LEAF_KEY",
+          "USD_BYTES_PER_LEAF_KEY", "USD_BYTES_PER_LEAF",
           "USD_WINDOW_BYTES",
           "TEXTURE_BYTES_PER_PIXEL",
           "RENDER_BYTES_PER_LEAF", "RENDER_BYTES_FIXED", "GIF_BYTES_PER_PIXEL",

@@ -460,7 +460,8 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     if not isinstance(bend, bool):
         raise ExportError(param="bend", value=bend, allowed="True or False")
     times, t32 = key_times(duration, fps)
-    check_estimate(export_estimate(scene, duration=duration, fps=fps, texture_resolution=res),
+    check_estimate(export_estimate(scene, duration=duration, fps=fps, texture_resolution=res,
+                                   bend=bend),
                    memory_budget(max_memory), max_leaf_frames=max_leaf_frames)
     if leaves_per_chunk is None:
         leaves_per_chunk = max(1, _CHUNK_KEYS // times.size)
@@ -635,7 +636,8 @@ def _glb_parts(scene: Any, options: dict[str, Any]) -> list[Any]:
     checked first from the estimate where every key is kept."""
     if options.get("tolerance") is None:
         check_glb_size(export_estimate(scene, duration=options.get("duration"),
-                                       fps=options.get("fps")))
+                                       fps=options.get("fps")),
+                       bend=options.get("bend") is True)
     with _gc_paused():
         return scene_packer(scene, **options).glb_parts()
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 from typing import Any
 
 from leafwind._budget import (
+    EXPORT_BEND_BYTES_PER_LEAF_KEY,
     EXPORT_BYTES_PER_LEAF,
     EXPORT_BYTES_PER_LEAF_KEY,
     EXPORT_FILE_BYTES_PER_LEAF_KEY,
@@ -160,10 +161,11 @@ def poses_estimate(scene: Any, *, duration: float | None = None,
 
 
 def export_estimate(scene: Any, *, duration: float | None = None, fps: float | None = None,
-                    texture_resolution: int = 512, fmt: str = "gltf") -> Estimate:
+                    texture_resolution: int = 512, fmt: str = "gltf",
+                    bend: bool = False) -> Estimate:
     """``leafwind export``: the scene, the glTF objects of each leaf (``fmt="usd"``: the
-    instancer's arrays), every leaf-key (``round(duration · fps) + 1`` keys), the leaf
-    texture."""
+    instancer's arrays), every leaf-key (``round(duration · fps) + 1`` keys; ``bend``:
+    with the morph weights of ``--bend``), the leaf texture."""
     d, f = _times(scene, duration, fps)
     n, k = leaf_count(scene.config, scene), frame_count(d, f) + 1
     knobs = (*_leaf_knobs(scene.config), *TIME_KNOBS)
@@ -178,20 +180,25 @@ def export_estimate(scene: Any, *, duration: float | None = None, fps: float | N
                   knobs),
              Part(f"leaf texture {res}²", res * res * TEXTURE_BYTES_PER_PIXEL,
                   ("texture_resolution",))]
+    if bend and not usd:
+        parts.append(Part(f"bend weights of {n:,} leaves × {k:,} keys",
+                          n * k * 2 * EXPORT_BEND_BYTES_PER_LEAF_KEY, knobs))
     if usd:
         parts.append(Part("USD baking windows", USD_WINDOW_BYTES, ()))
     return Estimate("export", tuple(parts), leaves=n, frames=k, leaf_frames=n * k,
                     frame_word="keys", leaf_knobs=_leaf_knobs(scene.config))
 
 
-def export_file_bytes(estimate: Estimate) -> int:
-    """The export's file size when every key is kept (an upper bound with a tolerance)."""
-    return int(estimate.leaf_frames or 0) * EXPORT_FILE_BYTES_PER_LEAF_KEY
+def export_file_bytes(estimate: Estimate, *, bend: bool = False) -> int:
+    """The export's file size when every key is kept (an upper bound with a tolerance);
+    ``bend``: with the morph weights of ``--bend``."""
+    per_key = EXPORT_FILE_BYTES_PER_LEAF_KEY + (EXPORT_BEND_BYTES_PER_LEAF_KEY if bend else 0)
+    return int(estimate.leaf_frames or 0) * per_key
 
 
-def check_glb_size(estimate: Estimate, *, names: Any = None) -> None:
+def check_glb_size(estimate: Estimate, *, names: Any = None, bend: bool = False) -> None:
     """Refuse, before the work, a .glb that keeping every key would make over 4 GiB."""
-    check_file_size(estimate, export_file_bytes(estimate),
+    check_file_size(estimate, export_file_bytes(estimate, bend=bend),
                     knobs=(*estimate.leaf_knobs, *TIME_KNOBS, "tolerance"), names=names)
 
 
