@@ -26,7 +26,10 @@ branches)
 
 Every leaf shares one lamina mesh (``sides="upper"``, textured with the embedded PNG of
 :func:`leafwind.geometry.texture.leaf_texture`, double-sided material) and one petiole
-mesh; every branch shares one unit mesh.
+mesh; every branch shares one unit mesh. With ``bend=True`` the lamina mesh has morph
+targets for the blade's bend and curl (:mod:`leafwind.export._morph`) and each
+``leaf_<i>_lamina`` node a ``weights`` channel: its vertices are then those of
+:func:`leafwind.motion.bend_lamina`, within the fit's error.
 
 Keys sit at ``t_k = k / fps`` for ``k = 0 … N``, ``N = round(duration · fps)``, stored as
 float32 (strictly increasing after rounding, else :class:`ExportError`), starting at 0.
