@@ -82,8 +82,8 @@ EXPORT_BYTES_PER_LEAF_KEY = 112
 #: ``export``: file bytes per leaf and key (lamina and petiole keys, 56, and a share of
 #: the branches' keys).
 EXPORT_FILE_BYTES_PER_LEAF_KEY = 64
-#: ``export --bend``: the morph weights per leaf and key (at most 9 float32, degree 3).
-EXPORT_BEND_BYTES_PER_LEAF_KEY = 36
+#: ``export --bend``: the morph weights per leaf and key (at most 14 float32, degree 4).
+EXPORT_BEND_BYTES_PER_LEAF_KEY = 56
 #: ``export`` to USD: per leaf and key, USD's time samples held until the file is written
 #: (137 bytes in the file) and the export's working set; the measured peak resident
 #: memory is at most 416 (bench_usd, docs/usd.md).

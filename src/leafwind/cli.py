@@ -508,8 +508,8 @@ def export_cmd(
     texture_size: Annotated[int, typer.Option(help="Leaf texture pixels (longer side).")] = 512,
     bend: Annotated[bool, typer.Option(
         "--bend", help="glTF only: carry the blades' bend and curl as morph targets with "
-                       "animated weights (5-9 per leaf and key; within 1 % of the blade's "
-                       "length).")] = False,
+                       "animated weights (5 to 14 per leaf and key; within 1 % of the "
+                       "blade's length).")] = False,
     usd_branches: Annotated[UsdBranches | None, typer.Option(
         help="USD only: branches as one point instancer (instanced, the default) or as "
              "nested animated Xforms to edit one by one (xforms, slower).")] = None,

@@ -481,11 +481,11 @@ def test_painted_texture_is_kept_per_scene_and_a_texture_file_read_again(tmp_pat
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf", ".usdc", ".usdz"])
-def test_a_texture_that_fails_while_the_motion_is_baked_leaves_the_older_files(tmp_path,
-                                                                               suffix):
-    """The texture is painted beside the bake and its bytes taken when the file is laid
-    out: a texture file gone by then is the export's error (a LeafwindError naming it),
-    and the files of the export before are left as they were, no temporaries beside."""
+def test_a_texture_file_that_fails_leaves_the_older_files(tmp_path, suffix):
+    """The procedural texture is painted beside the bake, a ``leaf.texture`` file read
+    before it: a texture file that cannot be read is the export's error (a LeafwindError
+    naming it, before the motion's work), and the files of the export before are left as
+    they were, no temporaries beside."""
     from PIL import Image
 
     from leafwind.errors import LeafwindError

@@ -119,3 +119,24 @@ def test_cli_bend_flag(tmp_path: Path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "bend must be left out for a USD or web output" in err
         assert not (tmp_path / bad).exists()
+
+
+def test_static_weights_are_written_on_their_nodes():
+    """A lamina whose weights never change gets them as ``node.weights`` (read from the
+    file's own JSON: pygltflib's Node has no such field): here every key is the same
+    (two keys, the last the first)."""
+    import json
+    import struct
+
+    sc = _windy(4)
+    data = gltf_bytes(sc, bend=True, loop=True, duration=480.0, fps=1 / 480,
+                      texture_resolution=16)["scene.glb"]
+    n_js = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + n_js])
+    k = len(next(m for m in doc["meshes"] if m["name"] == "leaf_lamina")["weights"])
+    lam = [n for n in doc["nodes"] if n["name"].endswith("_lamina")]
+    assert len(lam) == 4 and k >= 5
+    for node in lam:
+        assert list(node)[-2:] == ["weights", "name"] and len(node["weights"]) == k
+    assert "animations" not in doc or all(
+        c["target"]["path"] != "weights" for a in doc["animations"] for c in a["channels"])

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +27,7 @@ from leafwind.scene.limits import check_duration, check_fps
 __all__ = ["BRANCH_SLICES", "BRANCH_TAPER", "BakedClip", "bake", "bark_tapers", "branch_world",
            "check_options",
            "key_times",
-           "lamina_key", "leaf_tracks", "loop_periods"]
+           "lamina_key", "leaf_texture_beside", "leaf_tracks", "loop_periods"]
 
 BRANCH_TAPER = 0.6   # top radius / base radius of the branch mesh (the bark tube)
 BRANCH_SLICES = 8
@@ -371,7 +373,7 @@ def _bake_leaves(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         if bend:
             fl = scene.rig.flutter
             tracks["bend"] = (np.zeros((hi - lo, times.size, 2)) if fl is None
-                              else np.array(fl.evaluate(times)[1][lo:hi]))
+                              else fl.take(np.arange(lo, hi)).evaluate(times)[1])
     if loop:
         _close_loop((tracks["lamina_t"], tracks["petiole_s"],
                      *([tracks["bend"]] if bend else [])),
@@ -454,6 +456,30 @@ def _png(rgba: NDArray[np.uint8]) -> bytes:
 #: Each scene's leaf texture as PNG, by resolution (a scene's config is frozen and it reads
 #: its photo once, so its texture never changes), dropped with the scene.
 _TEXTURE_PNG: weakref.WeakKeyDictionary[Any, dict[int, bytes]] = weakref.WeakKeyDictionary()
+
+
+def leaf_texture_beside(scene: Any, resolution: int) -> Callable[[], bytes]:
+    """The scene's leaf texture PNG (:func:`_leaf_texture_png`) as a function to call when
+    its bytes are needed: the procedural texture painted meanwhile in a daemon thread (a
+    scene's first export: ~0.1 s at 512 px beside the bake; an interrupted export does not
+    wait for it at exit), a ``leaf.texture`` file read now (so that a bad file fails the
+    export before any work)."""
+    from concurrent.futures import Future
+
+    _ = scene.leaf_spec   # the scene's leaf made here, not raced for by the two threads
+    if scene.config.leaf.texture or resolution in _TEXTURE_PNG.get(scene, {}):
+        png = _leaf_texture_png(scene, resolution)
+        return lambda: png
+    done: Future[bytes] = Future()
+
+    def paint() -> None:
+        try:
+            done.set_result(_leaf_texture_png(scene, resolution))
+        except BaseException as exc:  # handed to the caller of result()
+            done.set_exception(exc)
+
+    threading.Thread(target=paint, name="leafwind-texture", daemon=True).start()
+    return done.result
 
 
 def _leaf_texture_png(scene: Any, resolution: int) -> bytes:

@@ -82,7 +82,9 @@ def bend_targets(positions: NDArray, normals: NDArray, frame: tuple[float, float
                  bend_max: float, curl_max: float, *,
                  max_error: float | None = None, degree: int | None = None) -> BendTargets:
     """The lowest-degree fit of the bent lamina within ``max_error`` (mesh units; default
-    :data:`DEFAULT_ERROR` of the lamina's length), else the degree-:data:`MAX_DEGREE` one.
+    :data:`DEFAULT_ERROR` of the lamina's length), else the degree-:data:`MAX_DEGREE` one
+    (its :attr:`~BendTargets.error` says by how much it misses; the glTF export records it
+    in the mesh's ``extras``).
 
     ``frame``: :attr:`leafwind.geometry.LeafSpec.lamina_frame` ``(base, length, width)``;
     ``bend_max`` ≥ 0, ``curl_max`` ≥ 0: the range of the scene's leaves. ``degree``:

@@ -85,7 +85,6 @@ from leafwind.export._bake import (
     _bake_branches,
     _bake_leaves,
     _close_loop,
-    _leaf_texture_png,
     _loop_flag,
     _nearest_rigid,
     _quats,
@@ -95,6 +94,7 @@ from leafwind.export._bake import (
     branch_world,
     check_options,
     key_times,
+    leaf_texture_beside,
     loop_periods,
 )
 from leafwind.export.keyframes import quat_continuous, reduce_keys
@@ -221,7 +221,9 @@ _G = "%.9g"
 
 _is_none = partial(operator.is_, None)
 
-#: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes).
+#: pygltflib.Node's field order: a node's JsonDict keeps its keys in it (same bytes);
+#: ``weights`` (static morph weights, ``bend=True``), which pygltflib's Node lacks (its
+#: reader drops it), before the name.
 _NODE_KEYS = ("mesh", "skin", "rotation", "translation", "scale", "children", "matrix",
               "camera", "weights", "name")
 
@@ -246,7 +248,7 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
         val = v[0] / np.linalg.norm(v[0]) if is_rot else v[0]
         _set_static(node, path, [float(x) for x in val])
         return
-    if keep is None:
+    if keep is None:   # every key: the reference route _emit_chunk and the runs match
         if inp is None:
             inp = p.add_accessor(t32, minmax=True, dedupe=True)
         if v32 is None:
@@ -482,9 +484,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
     # The leaf texture painted beside the bake (a scene's first export: ~0.1 s at 512 px,
     # numpy and zlib, much of it without the GIL), its bytes taken when the file is laid
     # out; a later export of the scene finds it painted.
-    painter = ThreadPoolExecutor(1, thread_name_prefix="leafwind-texture")
-    texture = painter.submit(_leaf_texture_png, scene, res)
-    painter.shutdown(wait=False)
+    texture = leaf_texture_beside(scene, res)
     targets = _bend_targets(scene) if bend else None
     bw = branch_world(rig, times)  # once, for the branches and every chunk of leaves
     # Node indices: branches, branch meshes, leaf frames, laminae, petioles.
@@ -530,7 +530,7 @@ def scene_packer(scene: Any, *, duration: float | None = None, fps: float | None
 
         p = GltfPacker(generator=f"leafwind {__version__}")
         doc = p.doc
-        mats = _materials(p, texture.result)
+        mats = _materials(p, texture)
         m_lamina, m_petiole, m_branch = _meshes(p, scene, mats, targets)
 
         children: list[list[int]] = [[nbm + b] for b in range(n_b)]
@@ -637,10 +637,11 @@ def gltf_bytes(scene: Any, *, fmt: str = "glb", stem: str = "scene",
 def _glb_parts(scene: Any, options: dict[str, Any]) -> list[Any]:
     """The ``.glb`` of ``scene`` as pieces (:meth:`GltfPacker.glb_parts`), its size
     checked first from the estimate where every key is kept."""
-    if options.get("tolerance") is None:
+    bend = options.get("bend") is True
+    if options.get("tolerance") is None or bend:   # the bend's weights keep every key
         check_glb_size(export_estimate(scene, duration=options.get("duration"),
-                                       fps=options.get("fps")),
-                       bend=options.get("bend") is True)
+                                       fps=options.get("fps")), bend=bend,
+                       reduced=options.get("tolerance") is not None)
     with _gc_paused():
         return scene_packer(scene, **options).glb_parts()
 

@@ -90,7 +90,6 @@ from leafwind.export._bake import (
     BRANCH_SLICES,
     _bake_branches,
     _close_loop,
-    _leaf_texture_png,
     _loop_flag,
     _nearest_rigid,
     _reach,
@@ -98,6 +97,7 @@ from leafwind.export._bake import (
     branch_world,
     check_options,
     key_times,
+    leaf_texture_beside,
     leaf_tracks,
 )
 from leafwind.export._usd_kernels import in_threads, instance_rows, split
@@ -895,9 +895,7 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
                    memory_budget(max_memory), max_leaf_frames=max_leaf_frames)
     # The leaf texture painted beside the bake (a scene's first export: ~0.1 s at 512 px),
     # its file and name (a hash of its bytes) settled once the motion is sampled.
-    painter = ThreadPoolExecutor(1, thread_name_prefix="leafwind-texture")
-    painted = painter.submit(_leaf_texture_png, scene, res)
-    painter.shutdown(wait=False)
+    painted = leaf_texture_beside(scene, res)
     suffix = target.suffix.lower()
     sides: list[str] = []
 
@@ -905,7 +903,7 @@ def save_usd(path: str | os.PathLike[str], scene: Any, *, duration: float | None
         """The stage's texture path, the PNG written beside it (``add``: the FileSet's
         temporary for the side file) when first asked."""
         def path() -> str:
-            png = painted.result()
+            png = painted()
             # Named after the whole file name: a .gltf or another USD file of the same stem
             # in the folder keeps its own texture when this one replaces an older one.
             sides.append(side_name(f"{target.name}.leaf", png, ".png"))

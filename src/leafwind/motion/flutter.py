@@ -236,6 +236,14 @@ class FlutterSet:
     def __len__(self) -> int:
         return self.n
 
+    def take(self, indices: ArrayLike) -> FlutterSet:
+        """The same flutter for the leaves ``indices`` only (their own drives and
+        amplitudes): ``take(i).evaluate(t)`` is ``evaluate(t)`` at rows ``i``."""
+        i = np.asarray(indices, dtype=np.intp)
+        return FlutterSet(pitch=self.pitch[i], twist=self.twist[i], bend=self.bend[i],
+                          curl=self.curl[i], lag=self.lag, step=self.step,
+                          pivot=self.pivot[i], drives=tuple(d.take(i) for d in self.drives))
+
     def evaluate(self, times: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The flutter angles (χ, ψ) and the bend parameters (bend, curl) at ``times``.
 

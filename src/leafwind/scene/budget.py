@@ -189,16 +189,21 @@ def export_estimate(scene: Any, *, duration: float | None = None, fps: float | N
                     frame_word="keys", leaf_knobs=_leaf_knobs(scene.config))
 
 
-def export_file_bytes(estimate: Estimate, *, bend: bool = False) -> int:
+def export_file_bytes(estimate: Estimate, *, bend: bool = False,
+                      reduced: bool = False) -> int:
     """The export's file size when every key is kept (an upper bound with a tolerance);
-    ``bend``: with the morph weights of ``--bend``."""
-    per_key = EXPORT_FILE_BYTES_PER_LEAF_KEY + (EXPORT_BEND_BYTES_PER_LEAF_KEY if bend else 0)
+    ``bend``: with the morph weights of ``--bend``; ``reduced``: the weights alone (what
+    a tolerance cannot drop)."""
+    per_key = ((0 if reduced else EXPORT_FILE_BYTES_PER_LEAF_KEY)
+               + (EXPORT_BEND_BYTES_PER_LEAF_KEY if bend else 0))
     return int(estimate.leaf_frames or 0) * per_key
 
 
-def check_glb_size(estimate: Estimate, *, names: Any = None, bend: bool = False) -> None:
-    """Refuse, before the work, a .glb that keeping every key would make over 4 GiB."""
-    check_file_size(estimate, export_file_bytes(estimate, bend=bend),
+def check_glb_size(estimate: Estimate, *, names: Any = None, bend: bool = False,
+                   reduced: bool = False) -> None:
+    """Refuse, before the work, a .glb that keeping every key would make over 4 GiB
+    (``reduced``: with a tolerance, the part no tolerance drops, ``bend``'s weights)."""
+    check_file_size(estimate, export_file_bytes(estimate, bend=bend, reduced=reduced),
                     knobs=(*estimate.leaf_knobs, *TIME_KNOBS, "tolerance"), names=names)
 
 
