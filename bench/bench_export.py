@@ -80,7 +80,8 @@ def run_bake(quick: bool = False) -> list[dict]:
     out=buf)`` = 1. ``gltf`` is ``gltf_bytes(scene)`` as a user calls it (512 px texture),
     ``gltf_tex64`` the same with a 64 px texture (the fixed cost of painting it left out),
     ``gltf_cold`` the 512 px export with the scene's painted texture forgotten before each
-    call (a first export: the texture is painted once per scene and resolution), ``usd``
+    call (a first export: the texture is painted once per scene and resolution),
+    ``gltf_bend`` the export with ``bend=True`` (the blades' morph weights), ``usd``
     ``save_usd`` to a ``.usdc`` (when OpenUSD is installed), ``poses`` ``Scene.poses`` for
     reference."""
     import tempfile
@@ -103,7 +104,8 @@ def run_bake(quick: bool = False) -> list[dict]:
                    "poses": lambda sc=sc, t=times: sc.poses(t),
                    "gltf": lambda sc=sc: gltf_bytes(sc),
                    "gltf_tex64": lambda sc=sc: gltf_bytes(sc, texture_resolution=64),
-                   "gltf_cold": lambda sc=sc: (_TEXTURE_PNG.pop(sc, None), gltf_bytes(sc))}
+                   "gltf_cold": lambda sc=sc: (_TEXTURE_PNG.pop(sc, None), gltf_bytes(sc)),
+                   "gltf_bend": lambda sc=sc: gltf_bytes(sc, bend=True)}
             try:
                 import pxr.Usd  # noqa: F401
 
