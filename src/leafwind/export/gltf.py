@@ -374,24 +374,9 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
     if all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
-    # Channel by channel in _emit's order; the channels that keep every key between two
-    # that drop some go in as one accessor run (the same view, bytes and JSON as one
-    # add_accessor_run per channel: a run extends the view of the run before it).
-    full: list[tuple[NDArray, int, str]] = []
-
-    def flush() -> None:
-        if not full:
-            return
-        first = p.add_accessor_run(np.concatenate([v.reshape(-1) for v, _, _ in full]),
-                                   [v.shape[0] for v, _, _ in full],
-                                   [v.shape[1] for v, _, _ in full])
-        s0 = len(anim.samplers)
-        anim.samplers += [f'{{"input":{inp},"interpolation":"LINEAR","output":{first + q}}}'
-                          for q in range(len(full))]
-        anim.channels += [f'{{"sampler":{s0 + q},"target":{{"node":{node},"path":"{path}"}}}}'
-                          for q, (_, node, path) in enumerate(full)]
-        full.clear()
-
+    # Channel by channel in _emit's order (the same view, bytes and JSON): a channel that
+    # keeps every key extends the accessor run's view (add_accessor_in_run), one whose
+    # keys were reduced gets its own time and value accessors (_emit).
     for j in range(len(stored[0])):
         for (first, path, values, (static, keep), is_rot), v32 in zip(
                 prepared, stored, strict=True):
@@ -399,15 +384,18 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
             if static[j]:
                 _emit(p, anim, t32, nodes[node], node, path, values[j], True, None, is_rot)
             elif keep[j] is None:
-                if inp is None:   # nothing is pending before the first such channel
+                if inp is None:
                     inp = p.add_accessor(t32, minmax=True, dedupe=True)
-                full.append((v32[j].reshape(-1, 1) if path == "weights" else v32[j], node,
-                             path))
+                out = p.add_accessor_in_run(
+                    (v32[j].reshape(-1, 1) if path == "weights" else v32[j]).copy())
+                s = len(anim.samplers)
+                anim.samplers.append(f'{{"input":{inp},"interpolation":"LINEAR",'
+                                     f'"output":{out}}}')
+                anim.channels.append(f'{{"sampler":{s},"target":{{"node":{node},'
+                                     f'"path":"{path}"}}}}')
             else:
-                flush()
                 _emit(p, anim, t32, nodes[node], node, path, values[j], False, keep[j],
                       is_rot, v32[j], inp)
-    flush()
     return inp
 
 
