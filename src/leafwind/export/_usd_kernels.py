@@ -36,6 +36,17 @@ from leafwind.motion._kernels import _quat  # rebound to its compiled form by _b
 __all__ = ["get_usd_kernels", "in_threads", "instance_rows", "split"]
 
 
+def _qmul_pos(ax, ay, az, aw, bx, by, bz, bw):  # pragma: no cover - compiled by numba
+    """The Hamilton product ``a ⊗ b`` of (x, y, z, w) quaternions, with w ≥ 0."""
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    w = aw * bw - ax * bx - ay * by - az * bz
+    if w < 0.0:
+        return -x, -y, -z, -w
+    return x, y, z, w
+
+
 def _track_instances(lam_t, lam_r, pet_r, pet_s, att, bidx, bw, scale, prev, has_prev,
                      i0, i1, lo, n_all, fo, pos, quat, scl):  # pragma: no cover - numba
     """Instances of leaves ``lo + i`` for ``i0 ≤ i < i1`` from their leaf-frame tracks
@@ -90,12 +101,7 @@ def _track_instances(lam_t, lam_r, pet_r, pet_s, att, bidx, bw, scale, prev, has
                 else:
                     cx, cy, cz, cw = pet_r[i, f, 0], pet_r[i, f, 1], pet_r[i, f, 2], pet_r[i, f, 3]
                     ox, oy, oz, ow = px, py, pz, pw
-                ux = w * cx + x * cw + y * cz - z * cy
-                uy = w * cy - x * cz + y * cw + z * cx
-                uz = w * cz + x * cy - y * cx + z * cw
-                uw = w * cw - x * cx - y * cy - z * cz
-                if uw < 0.0:
-                    ux, uy, uz, uw = -ux, -uy, -uz, -uw
+                ux, uy, uz, uw = _qmul_pos(x, y, z, w, cx, cy, cz, cw)
                 if (f > 0 or has_prev) and ux * ox + uy * oy + uz * oz + uw * ow < 0.0:
                     ux, uy, uz, uw = -ux, -uy, -uz, -uw
                 r = rl if part == 0 else rp
@@ -183,13 +189,7 @@ def _instance_rows(pos, quat, scl, times, center, half, vel, i0, i1, p_out, q_ou
                 # d = q1 · conj(q0): the turn from key jp to key jn, world frame.
                 ax, ay, az, aw = quat[i, jp, 0], quat[i, jp, 1], quat[i, jp, 2], quat[i, jp, 3]
                 bx, by, bz, bw = quat[i, jn, 0], quat[i, jn, 1], quat[i, jn, 2], quat[i, jn, 3]
-                ax, ay, az = -ax, -ay, -az
-                dx = bw * ax + bx * aw + by * az - bz * ay
-                dy = bw * ay - bx * az + by * aw + bz * ax
-                dz = bw * az + bx * ay - by * ax + bz * aw
-                dw = bw * aw - bx * ax - by * ay - bz * az
-                if dw < 0.0:
-                    dx, dy, dz, dw = -dx, -dy, -dz, -dw
+                dx, dy, dz, dw = _qmul_pos(bx, by, bz, bw, -ax, -ay, -az, aw)
                 sn = math.sqrt(dx * dx + dy * dy + dz * dz)
                 if sn < 0.125:
                     # The half angle atan2(sn, dw) = asin(sn) (|d| = 1), by its series
@@ -211,6 +211,7 @@ def _build(numba):
     glb = globals()
     glb["_quat"] = motion._quat
     opts = JIT_OPTIONS
+    glb["_qmul_pos"] = numba.njit(**opts)(_qmul_pos)
     return {"track_instances": numba.njit(**opts)(_track_instances),
             "frame_instances": numba.njit(**opts)(_frame_instances),
             "instance_rows": numba.njit(**opts)(_instance_rows)}
