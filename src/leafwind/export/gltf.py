@@ -238,19 +238,21 @@ def _set_static(node: JsonDict, path: str, value: list[float]) -> None:
 
 def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index: int,
           path: str, v: NDArray, static: bool, keep: NDArray | None, is_rot: bool,
-          v32: NDArray | None = None, inp: int | None = None) -> None:
+          v32: NDArray | None = None, inp: int | None = None) -> int | None:
     """One channel: a static node property, or a sampler + channel of the animation.
 
     ``v32``: the channel's values as stored (float32, unit quaternions), converted and
-    checked finite with the rest of its chunk; ``inp``: the accessor of every key time.
+    checked finite with the rest of its chunk; ``inp``: the accessor of every key time
+    (made here when a channel keeping every key first needs it). Returns ``inp``.
     """
     if static:
         val = v[0] / np.linalg.norm(v[0]) if is_rot else v[0]
         _set_static(node, path, [float(x) for x in val])
-        return
-    if keep is None:   # every key: the reference route _emit_chunk and the runs match
+        return inp
+    if keep is None:   # every key: in the accessor run's view, as _emit_chunk stores it
         if inp is None:
             inp = p.add_accessor(t32, minmax=True, dedupe=True)
+        keys = inp
         if v32 is None:
             v32 = _stored(v[None], is_rot)[0]
         if path == "weights":   # a SCALAR accessor of keys × targets
@@ -262,14 +264,15 @@ def _emit(p: GltfPacker, anim: gl.Animation, t32: NDArray, node: JsonDict, index
         v = v[keep]
         if is_rot:  # kept neighbours must stay continuous in sign
             v = quat_continuous(v)
-        inp = p.add_accessor(t32[keep], minmax=True, dedupe=True)
+        keys = p.add_accessor(t32[keep], minmax=True, dedupe=True)
         out = p.add_accessor(_unit32(v) if is_rot else _f32(v).reshape(
             -1, 1 if path == "weights" else v.shape[-1]))
     # Their JSON text (the JsonDicts' in pygltflib's field order, as _emit_chunk writes
     # it), not objects or dicts: one leaf has up to four of each, walked by json.dumps.
-    anim.samplers.append(f'{{"input":{inp},"interpolation":"LINEAR","output":{out}}}')
+    anim.samplers.append(f'{{"input":{keys},"interpolation":"LINEAR","output":{out}}}')
     anim.channels.append(f'{{"sampler":{len(anim.samplers) - 1},"target":{{"node":{index},'
                          f'"path":"{path}"}}}}')
+    return inp
 
 
 def _emit_chunk(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[JsonDict],
@@ -374,28 +377,12 @@ def _emit_all(p: GltfPacker, anim: gl.Animation, t32: NDArray, nodes: list[Any],
         stored = [_stored(values, is_rot) for _, _, values, _, is_rot in prepared]
     if all(all(map(_is_none, keep)) for *_, (_, keep), _ in prepared):
         return _emit_chunk(p, anim, t32, nodes, lo, prepared, stored, inp)
-    # Channel by channel in _emit's order (the same view, bytes and JSON): a channel that
-    # keeps every key extends the accessor run's view (add_accessor_in_run), one whose
-    # keys were reduced gets its own time and value accessors (_emit).
     for j in range(len(stored[0])):
         for (first, path, values, (static, keep), is_rot), v32 in zip(
                 prepared, stored, strict=True):
             node = first + lo + j
-            if static[j]:
-                _emit(p, anim, t32, nodes[node], node, path, values[j], True, None, is_rot)
-            elif keep[j] is None:
-                if inp is None:
-                    inp = p.add_accessor(t32, minmax=True, dedupe=True)
-                out = p.add_accessor_in_run(
-                    (v32[j].reshape(-1, 1) if path == "weights" else v32[j]).copy())
-                s = len(anim.samplers)
-                anim.samplers.append(f'{{"input":{inp},"interpolation":"LINEAR",'
-                                     f'"output":{out}}}')
-                anim.channels.append(f'{{"sampler":{s},"target":{{"node":{node},'
-                                     f'"path":"{path}"}}}}')
-            else:
-                _emit(p, anim, t32, nodes[node], node, path, values[j], False, keep[j],
-                      is_rot, v32[j], inp)
+            inp = _emit(p, anim, t32, nodes[node], node, path, values[j], bool(static[j]),
+                        keep[j], is_rot, v32[j], inp)
     return inp
 
 
