@@ -33,7 +33,18 @@ from numpy.typing import NDArray
 from leafwind._jit import JIT_OPTIONS, LazyKernel
 from leafwind.motion._kernels import _quat  # rebound to its compiled form by _build
 
-__all__ = ["get_usd_kernels", "in_threads", "instance_rows", "split"]
+__all__ = ["get_usd_kernels", "in_threads", "instance_rows", "reused", "split"]
+
+
+def reused(pool: dict, key: object, shape: tuple[int, ...],
+           dtype: type = np.float64) -> NDArray:
+    """``pool[key]`` if it is an array of ``shape`` and ``dtype``, else a new empty one
+    stored there: a bake's temporaries kept from one window (or call) to the next of the
+    same size, rather than fresh pages each time."""
+    arr = pool.get(key)
+    if arr is None or arr.shape != shape or arr.dtype != dtype:
+        arr = pool[key] = np.empty(shape, dtype)
+    return arr
 
 
 def _qmul_pos(ax, ay, az, aw, bx, by, bz, bw):  # pragma: no cover - compiled by numba
@@ -272,10 +283,7 @@ def instance_rows(pos: NDArray, quat: NDArray, scl: NDArray, times: NDArray,
         store = {} if pool is None else pool
 
         def new(name: str, k: int) -> NDArray:
-            arr = store.get(name)
-            if arr is None or arr.shape != (nk, m, k):
-                arr = store[name] = np.empty((nk, m, k), f32)
-            return arr
+            return reused(store, name, (nk, m, k), f32)
 
         out = {"positions": new("positions", 3), "orientations": new("orientations", 4),
                "scales": new("scales", 3) if varying else None,

@@ -100,7 +100,7 @@ from leafwind.export._bake import (
     leaf_texture_beside,
     leaf_tracks,
 )
-from leafwind.export._usd_kernels import in_threads, instance_rows, split
+from leafwind.export._usd_kernels import in_threads, instance_rows, reused, split
 from leafwind.export.keyframes import MAX_SPAN, quat_continuous, reduce_keys, reduce_keys_shared
 from leafwind.scene.budget import export_estimate
 
@@ -141,17 +141,25 @@ def _vt_in_place(make: Any, k: int) -> bool:
     if ok is None:
         try:
             probe = np.arange(4 * k, dtype=np.float32).reshape(4, k) * 0.75 - 2.0
-            arr = make(4)
-            view = np.asarray(arr)
-            ok = view.shape == (4, k) and view.dtype == np.float32 and not view.flags.owndata
-            if ok:
-                ctypes.memmove(view.__array_interface__["data"][0], probe.ctypes.data,
-                               probe.nbytes)
-                ok = bool(arr == make.FromNumpy(probe))
+            arr = _filled(make, probe)
+            ok = arr is not None and bool(arr == make.FromNumpy(probe))
         except Exception:  # any surprise: the documented FromNumpy
             ok = False
         _VT_IN_PLACE[make] = ok
     return ok
+
+
+def _filled(make: Any, rows: NDArray[np.float32]) -> Any:
+    """A fresh ``make`` VtArray of ``len(rows)`` elements with ``rows``' bytes copied into
+    its own storage, or None where its buffer is not that storage, contiguous, of that
+    size."""
+    arr = make(rows.shape[0])
+    view = np.asarray(arr)
+    if (view.shape != rows.shape or view.dtype != rows.dtype or view.flags.owndata
+            or not view.flags.c_contiguous or view.nbytes != rows.nbytes):
+        return None
+    ctypes.memmove(view.__array_interface__["data"][0], rows.ctypes.data, rows.nbytes)
+    return arr
 
 
 def vt_rows(make: Any, rows: NDArray[np.float32]) -> Any:
@@ -165,13 +173,8 @@ def vt_rows(make: Any, rows: NDArray[np.float32]) -> Any:
     if not (rows.ndim == 2 and rows.dtype == np.float32 and rows.flags.c_contiguous
             and _vt_in_place(make, rows.shape[1])):
         return make.FromNumpy(rows)
-    arr = make(rows.shape[0])
-    view = np.asarray(arr)
-    if (view.shape != rows.shape or view.dtype != rows.dtype or view.flags.owndata
-            or not view.flags.c_contiguous or view.nbytes != rows.nbytes):
-        return make.FromNumpy(rows)
-    ctypes.memmove(view.__array_interface__["data"][0], rows.ctypes.data, rows.nbytes)
-    return arr
+    arr = _filled(make, rows)
+    return make.FromNumpy(rows) if arr is None else arr
 
 
 def require_usd() -> None:
@@ -247,16 +250,10 @@ def _leaf_samples(scene: Any, times: NDArray[np.float64], lo: int, hi: int,
         prev_a = prev if has_prev else np.zeros((1, 4))
         pool = {} if scratch is None else scratch
 
-        def tmp(name: str, k: int) -> NDArray:
-            arr = pool.get(name)
-            if arr is None or arr.shape != (n, nt, k):
-                arr = pool[name] = np.empty((n, nt, k))
-            return arr
-
         # The glTF export's one pass from the drives to the leaf-frame tracks (threaded by
         # the engine), then each leaf placed by its base, a part of the leaves per thread.
-        lam_t, lam_r, pet_r, pet_s = tmp("lam_t", 3), tmp("lam_r", 4), tmp("pet_r", 4), \
-            tmp("pet_s", 3)
+        lam_t, lam_r, pet_r, pet_s = (reused(pool, name, (n, nt, k)) for name, k in (
+            ("lam_t", 3), ("lam_r", 4), ("pet_r", 4), ("pet_s", 3)))
         eng.lamina_tracks_into(np.ascontiguousarray(t), 0, n, scale, pl, lam_t, lam_r, pet_r,
                                pet_s)
         bw = np.ascontiguousarray(branch)
@@ -771,12 +768,8 @@ def _sample_instancers(scene: Any, times: NDArray, loop: bool,
     n_l = len(rig.leaves)
 
     def buffer(k: int, keys: int) -> tuple[NDArray, NDArray, NDArray]:
-        got = buffers.get(k % 2)
-        if got is None or got[0].shape[1] != keys:
-            got = buffers[k % 2] = (np.empty((2 * n_l, keys, 3)),
-                                    np.empty((2 * n_l, keys, 4)),
-                                    np.empty((2 * n_l, keys, 3)))
-        return got
+        return tuple(reused(buffers, (k % 2, name), (2 * n_l, keys, w))  # type: ignore
+                     for name, w in (("pos", 3), ("quat", 4), ("scl", 3)))
 
     def motion(k: int) -> tuple[Any, Any]:
         # Signs continue from the window before in this thread (_continue_signs), so that
