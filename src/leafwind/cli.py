@@ -127,7 +127,7 @@ FLAGS: dict[str, dict[str, str]] = {
     "export": {**_SCENE_FLAGS, **_BUDGET_FLAGS, "texture_resolution": "--texture-size",
                "texture_size": "--texture-size", "tolerance": "--tolerance", "loop": "--loop",
                "output": "--output", "format": "--format", "fmt": "--format",
-               "branches": "--usd-branches"},
+               "branches": "--usd-branches", "bend": "--bend"},
     "mesh": {**_BUDGET_FLAGS, "texture_resolution": "--texture-size", "detail": "--detail",
              "max_triangles": "--max-triangles",
              "resolution": "--texture-size", "texture_size": "--texture-size",

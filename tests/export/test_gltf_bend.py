@@ -117,7 +117,7 @@ def test_cli_bend_flag(tmp_path: Path, capsys):
             pytest.importorskip("pxr")
         assert main(["export", "-o", str(tmp_path / bad), "--bend"]) == 1
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "bend must be left out for a USD or web output" in err
+        assert err.count("\n") == 1 and "--bend must be left out for a USD or web output" in err
         assert not (tmp_path / bad).exists()
 
 
